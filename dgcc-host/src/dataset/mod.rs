@@ -1,0 +1,3 @@
+//! Datasets in the FORMATS.md layout.
+mod model;
+pub use model::*;

@@ -1,0 +1,2 @@
+//! The `dgcc` command.
+fn main() {}

@@ -1,0 +1,1 @@
+//! Simulation of the site, trajectories and observations (spec §9).

@@ -1,0 +1,1 @@
+//! Statistics of the evaluation protocol (spec §9).
