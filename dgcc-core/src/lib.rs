@@ -1,3 +1,70 @@
 #![no_std]
 #![forbid(unsafe_code)]
-//! dgcc-core (placeholder while the engine is written).
+#![deny(missing_docs)]
+//! # dgcc-core
+//!
+//! The DGCC-AKF family of distributed Kalman filters for a UAV swarm that
+//! ranges to ground pseudolite stations (U-B, as single differences) and to
+//! each other (U-U), with no allocator, no `unsafe` and no panics on data.
+//! The mathematics is `shared/spec/DGCC-AKF.md`; section numbers (§) refer to it.
+//!
+//! One epoch of one UAV, in the order of spec §6a:
+//!
+//! ```
+//! use dgcc_core::{node, Algorithm, Kinematic, Node, Params, Site, UbRange, UuRange};
+//!
+//! let site = Site::<f64, 6>::new(&[
+//!     [0.0, 0.0, 52.0], [8000.0, 6000.0, 47.0], [-12000.0, 17000.0, 61.0],
+//!     [-21000.0, -11000.0, 44.0], [8000.0, -19000.0, 58.0], [33000.0, -4000.0, 39.0],
+//! ], 0).unwrap();
+//! let start = [
+//!     Kinematic { pos: [1000.0, 2000.0, 4500.0], vel: [90.0, 0.0, 0.0] },
+//!     Kinematic { pos: [3000.0, 2000.0, 4500.0], vel: [90.0, 0.0, 0.0] },
+//!     Kinematic { pos: [2000.0, 5000.0, 4500.0], vel: [90.0, 0.0, 0.0] },
+//! ];
+//! let mut uav: node!(f64, 3, 6) = Node::new(0, Algorithm::DgccAkf, Params::default(), site, &start).unwrap();
+//! uav.predict(0, 0.0).unwrap();
+//! let report = uav.update(
+//!     &[UuRange { peer: 1, range_m: 2000.4 }],
+//!     &[UbRange { station: 0, range_m: 4975.0 }, UbRange { station: 1, range_m: 8630.0 },
+//!       UbRange { station: 2, range_m: 22170.0 }],
+//! ).unwrap();
+//! assert_eq!(report.links.reference, Some(0));
+//! let own = uav.message().unwrap();          // broadcast this ...
+//! let fused = uav.fuse(&[own]).unwrap();     // ... and fuse what arrived
+//! let est = uav.estimate();
+//! assert!(est.pos_std_m > 0.0);
+//! # let _ = fused;
+//! ```
+//!
+//! Layout, bottom up: [`kernels`](crate) (sparse H products, small Cholesky,
+//! Joseph form), `motion` (§2), [`observation`] (§3), `noise` (§4),
+//! [`update`] (§5, App. A-B), [`adaptive`] (§5.1), [`fusion`] (§6), and
+//! [`Node`] which drives them in the order of §6a.
+
+mod config;
+mod error;
+mod fmt;
+mod kernels;
+mod motion;
+mod node;
+mod noise;
+mod real;
+mod site;
+
+pub mod adaptive;
+pub mod fusion;
+pub mod observation;
+pub mod update;
+
+pub use config::{Algorithm, LocalUpdate, MAX_ITERATIONS, NoiseModel, Params, Variant};
+pub use error::{ConfigError, Error};
+pub use fusion::{Message, Rejection, Rejections};
+pub use node::{
+    Estimate, FuseOutcome, FuseReport, GroupReport, Kinematic, Node, PredictReport, UpdateOutcome,
+    UpdateReport,
+};
+pub use observation::{DropReason, LinkReport, LinkStatus, UbRange, UuRange};
+pub use real::Real;
+pub use site::Site;
+pub use update::{Iterations, SkipReason};

@@ -1,0 +1,189 @@
+//! Fast Covariance Intersection in information form (spec §6, Niehsen 2002).
+//!
+//! A [`Message`] carries a UAV's local posterior as its information matrix
+//! `Y = P^-1` plus `tr P` for the weights (the spec's [choice]): the sender
+//! needs `Y` for its own fusion anyway, so every receiver saves one
+//! inversion per neighbour.
+
+use crate::real::Real;
+use nalgebra::{Cholesky, SMatrix, SVector};
+
+/// The fusion message `M^i = (i, k, x^i+, P^i+)` of spec §6, with `P`
+/// given as its inverse.
+///
+/// Invariant of a message built by [`crate::Node::message`]: `x` and `info`
+/// finite, `info` symmetric positive definite, `trace_p > 0`. A received
+/// message is checked against all of these before it is fused.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Message<T, const N: usize> {
+    /// The sending UAV's index.
+    pub sender: u8,
+    /// The epoch of the local posterior.
+    pub epoch: u32,
+    /// The sender's total-state estimate of the whole swarm (positions m, velocities m/s).
+    pub x: SVector<T, N>,
+    /// `Y = P^-1` of the sender's local posterior.
+    pub info: SMatrix<T, N, N>,
+    /// `tr P` of the same posterior (m^2 and (m/s)^2 together).
+    pub trace_p: T,
+}
+
+/// Why a message was not fused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Rejection {
+    /// The sender index is not below `L`.
+    UnknownSender,
+    /// From an earlier epoch (late).
+    Stale,
+    /// From a later epoch than the receiver's.
+    Future,
+    /// A second message from the same sender for this epoch.
+    Duplicate,
+    /// A non-finite value in the state, the information matrix or the trace.
+    NonFinite,
+    /// The information matrix is not positive definite or the trace not positive.
+    NotPositiveDefinite,
+}
+
+/// Counts of rejected messages, by reason.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Rejections {
+    /// [`Rejection::UnknownSender`].
+    pub unknown_sender: u16,
+    /// [`Rejection::Stale`].
+    pub stale: u16,
+    /// [`Rejection::Future`].
+    pub future: u16,
+    /// [`Rejection::Duplicate`].
+    pub duplicate: u16,
+    /// [`Rejection::NonFinite`].
+    pub non_finite: u16,
+    /// [`Rejection::NotPositiveDefinite`].
+    pub not_positive_definite: u16,
+}
+
+impl Rejections {
+    /// Counts one rejection.
+    pub fn count(&mut self, r: Rejection) {
+        let c = match r {
+            Rejection::UnknownSender => &mut self.unknown_sender,
+            Rejection::Stale => &mut self.stale,
+            Rejection::Future => &mut self.future,
+            Rejection::Duplicate => &mut self.duplicate,
+            Rejection::NonFinite => &mut self.non_finite,
+            Rejection::NotPositiveDefinite => &mut self.not_positive_definite,
+        };
+        *c = c.saturating_add(1);
+    }
+
+    /// All rejections.
+    pub fn total(&self) -> u32 {
+        self.unknown_sender as u32
+            + self.stale as u32
+            + self.future as u32
+            + self.duplicate as u32
+            + self.non_finite as u32
+            + self.not_positive_definite as u32
+    }
+}
+
+impl<T: Real, const N: usize> Message<T, N> {
+    /// The message of a posterior `(x, P)`: `None` if `P` is not symmetric
+    /// positive definite (or anything is not finite).
+    pub fn from_posterior(
+        sender: u8,
+        epoch: u32,
+        x: &SVector<T, N>,
+        p: &SMatrix<T, N, N>,
+    ) -> Option<Self> {
+        if !(x.iter().all(|v| v.finite()) && p.iter().all(|v| v.finite())) {
+            return None;
+        }
+        let trace_p = p.trace();
+        let chol = Cholesky::new(*p)?;
+        let mut info = chol.inverse();
+        crate::kernels::symmetrize(&mut info);
+        if !(trace_p > T::zero() && info.iter().all(|v| v.finite())) {
+            return None;
+        }
+        Some(Message {
+            sender,
+            epoch,
+            x: *x,
+            info,
+            trace_p,
+        })
+    }
+
+    /// Checks a message's content (not its sender or epoch): finite values,
+    /// positive trace, positive definite information matrix.
+    pub fn check_content(&self) -> Result<(), Rejection> {
+        if !(self.x.iter().all(|v| v.finite())
+            && self.info.iter().all(|v| v.finite())
+            && self.trace_p.finite())
+        {
+            return Err(Rejection::NonFinite);
+        }
+        if self.trace_p <= T::zero() {
+            return Err(Rejection::NotPositiveDefinite);
+        }
+        // Symmetric by construction on the sender; a received matrix is
+        // judged on its lower triangle, as the factorisation reads it.
+        if Cholesky::new(self.info).is_none() {
+            return Err(Rejection::NotPositiveDefinite);
+        }
+        Ok(())
+    }
+}
+
+/// The outcome of [`fast_ci`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Fused<T, const N: usize> {
+    pub x: SVector<T, N>,
+    pub p: SMatrix<T, N, N>,
+}
+
+/// Fast CI over `own` and `others` (already checked), spec §6:
+/// `w_j = (1/tr P^j) / sum_r (1/tr P^r)`, `P_CI^-1 = sum_j w_j Y_j`,
+/// `x_CI = x_own + P_CI sum_j w_j Y_j (x_j - x_own)`, sums over `own` first
+/// then `others` in the order given (ascending sender). Writes the weights
+/// into `weights` in the same order. `None` if the fused information is not
+/// positive definite or a result is not finite.
+pub(crate) fn fast_ci<'a, T: Real, const N: usize>(
+    own: &Message<T, N>,
+    others: impl Iterator<Item = &'a Message<T, N>> + Clone,
+    mut weights: impl FnMut(usize, T),
+) -> Option<Fused<T, N>> {
+    let mut inv_sum = T::one() / own.trace_p;
+    for o in others.clone() {
+        inv_sum += T::one() / o.trace_p;
+    }
+    let w_own = (T::one() / own.trace_p) / inv_sum;
+    weights(own.sender as usize, w_own);
+    let mut y = own.info * w_own;
+    let mut b = SVector::<T, N>::zeros();
+    for o in others {
+        let w = (T::one() / o.trace_p) / inv_sum;
+        weights(o.sender as usize, w);
+        let d = o.x - own.x;
+        for j in 0..N {
+            for i in 0..N {
+                let wy = o.info[(i, j)] * w;
+                y[(i, j)] += wy;
+                b[i] += wy * d[j];
+            }
+        }
+    }
+    crate::kernels::symmetrize(&mut y);
+    let chol = Cholesky::new(y)?;
+    let dx = chol.solve(&b);
+    let mut p = chol.inverse();
+    crate::kernels::symmetrize(&mut p);
+    let x = own.x + dx;
+    if !(x.iter().all(|v| v.finite()) && p.iter().all(|v| v.finite())) {
+        return None;
+    }
+    Some(Fused { x, p })
+}

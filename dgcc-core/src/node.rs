@@ -1,0 +1,661 @@
+//! One UAV's filter, driven in the order of spec §6a:
+//! [`Node::predict`] -> [`Node::update`] -> [`Node::message`] ->
+//! [`Node::fuse`] -> [`Node::estimate`].
+//!
+//! The eight algorithms are configurations of this one type
+//! ([`crate::Algorithm::variant`]).
+
+use crate::adaptive::{Adaptive, GroupInput, GroupStep};
+use crate::config::{Algorithm, LocalUpdate, NoiseModel, Params, Variant};
+use crate::error::Error;
+use crate::fmt::{alert, trace};
+use crate::fusion::{Message, Rejection, Rejections, fast_ci};
+use crate::motion;
+use crate::noise;
+use crate::observation::{self, Guards, LinkReport, UbRange, UuRange};
+use crate::real::Real;
+use crate::site::Site;
+use crate::update::{self, Iterations, Posterior, Projection, SkipReason, VbState};
+use nalgebra::{SMatrix, SVector};
+
+/// Position and velocity of one UAV, ENU: metres and metres per second.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Kinematic<T> {
+    /// East, north, up, m.
+    pub pos: [T; 3],
+    /// East, north, up velocity, m/s.
+    pub vel: [T; 3],
+}
+
+/// What a filter reports for its own UAV (spec §6a; FORMATS.md `estimates.csv`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Estimate<T> {
+    /// Position and velocity.
+    pub state: Kinematic<T>,
+    /// `sqrt(tr)` of the own 3x3 position block of P, m.
+    pub pos_std_m: T,
+}
+
+/// Report of [`Node::predict`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum PredictReport<T> {
+    /// The first epoch: the initial state is its prior, nothing propagated.
+    Initialised,
+    /// Propagated over `gap_s` seconds.
+    Propagated {
+        /// `t_s(k) - t_s(k_prev)`, s.
+        gap_s: T,
+    },
+}
+
+/// Adaptive and noise account of one observation group at one epoch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct GroupReport<T> {
+    /// Rows in the group.
+    pub rows: u8,
+    /// Per-link std implied by the R the update used (FORMATS.md), m.
+    pub sigma_m: T,
+    /// The compensation coefficient (DCC-AKF, DGCC-AKF only).
+    pub lambda: Option<T>,
+    /// The adaptive variance sat at its floor.
+    pub floored: bool,
+}
+
+/// Whether the local update was applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum UpdateOutcome {
+    /// Applied.
+    Updated,
+    /// Skipped; the prior is the posterior.
+    Skipped(SkipReason),
+}
+
+/// Report of [`Node::update`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct UpdateReport<T, const L: usize, const B: usize> {
+    /// Every link: used, reference, dropped (with the reason) or absent.
+    pub links: LinkReport<L, B>,
+    /// U-U group.
+    pub uu: Option<GroupReport<T>>,
+    /// U-B single-difference group.
+    pub ub: Option<GroupReport<T>>,
+    /// Applied or skipped.
+    pub outcome: UpdateOutcome,
+    /// VBAKF / MCC-EKF: iterations run.
+    pub iterations: Option<Iterations>,
+}
+
+/// Whether fusion was applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FuseOutcome {
+    /// Fused over the accepted messages (possibly just the own one).
+    Fused,
+    /// S-EKF does not fuse.
+    NotCooperative,
+    /// The fused information was not positive definite; the local posterior is kept.
+    FusedNotPositiveDefinite,
+}
+
+/// Report of [`Node::fuse`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FuseReport<T, const L: usize> {
+    /// Applied or not.
+    pub outcome: FuseOutcome,
+    /// CI weight per UAV (0 for a UAV whose message was not fused).
+    pub weights: [T; L],
+    /// The own posterior failed its check (or its message was not given):
+    /// the prior took its place (spec §6).
+    pub own_fallback: bool,
+    /// Messages not fused, by reason.
+    pub rejected: Rejections,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Fresh,
+    Predicted,
+    Updated,
+    Fused,
+}
+
+/// One UAV's DGCC-AKF family filter over the whole swarm's state.
+///
+/// Const parameters: `L` UAVs, `N = 6 L` state dimension, `B` station
+/// capacity, `M = (L - 1) + (B - 1)` row capacity. Sizes that do not fit
+/// fail to build (the assertion in [`Node::new`]); the [`crate::node!`]
+/// macro spells the type from `L` and `B`.
+///
+/// Invariants between calls: `x` finite, `P` symmetric with a positive
+/// finite diagonal (positive definite unless a message check reports
+/// otherwise, in which case the prior is used).
+#[derive(Clone, Debug)]
+pub struct Node<T, const L: usize, const N: usize, const B: usize, const M: usize> {
+    id: usize,
+    algorithm: Algorithm,
+    variant: Variant,
+    params: Params<T>,
+    site: Site<T, B>,
+    x: SVector<T, N>,
+    p: SMatrix<T, N, N>,
+    x_prior: SVector<T, N>,
+    p_prior: SMatrix<T, N, N>,
+    t_last: Option<T>,
+    epoch: u32,
+    phase: Phase,
+    reference: Option<usize>,
+    adaptive: Adaptive<T>,
+    vb: VbState<T, M>,
+}
+
+/// The type of a node for `L` UAVs and `B` stations:
+/// `node!(f32, 3, 6)` is `Node<f32, 3, 18, 6, 7>`.
+#[macro_export]
+macro_rules! node {
+    ($t:ty, $l:expr, $b:expr) => {
+        $crate::Node<$t, { $l }, { 6 * $l }, { $b }, { $l + $b - 2 }>
+    };
+}
+
+/// The fusion message type of a swarm of `L` UAVs: `message!(f32, 3)` is `Message<f32, 18>`.
+#[macro_export]
+macro_rules! message {
+    ($t:ty, $l:expr) => {
+        $crate::Message<$t, { 6 * $l }>
+    };
+}
+
+impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> Node<T, L, N, B, M> {
+    const SIZES_FIT: () = assert!(
+        L >= 1 && L <= 32 && B >= 1 && B <= 32 && N == 6 * L && M + 2 == L + B,
+        "dgcc-core: Node<T, L, N, B, M> needs 1 <= L <= 32, 1 <= B <= 32, N = 6 L and M = (L - 1) + (B - 1)"
+    );
+
+    /// A filter for UAV `id` of the swarm, started at `initial` (one entry
+    /// per UAV, the state at the first epoch) with `P0 = blkdiag(sigma_p0^2
+    /// I, sigma_v0^2 I)` (spec §1).
+    pub fn new(
+        id: usize,
+        algorithm: Algorithm,
+        params: Params<T>,
+        site: Site<T, B>,
+        initial: &[Kinematic<T>],
+    ) -> Result<Self, Error> {
+        #[allow(clippy::let_unit_value)]
+        let () = Self::SIZES_FIT;
+        params.validate()?;
+        if id >= L {
+            return Err(Error::UavOutOfRange);
+        }
+        if algorithm == Algorithm::SEkf && L != 1 {
+            return Err(Error::SEkfNeedsOneUav);
+        }
+        if initial.len() != L {
+            return Err(Error::InitialStateLength);
+        }
+        let h = 3 * L;
+        let mut x = SVector::<T, N>::zeros();
+        for (u, k) in initial.iter().enumerate() {
+            for a in 0..3 {
+                x[3 * u + a] = k.pos[a];
+                x[h + 3 * u + a] = k.vel[a];
+            }
+        }
+        if x.iter().any(|v| !v.finite()) {
+            return Err(Error::NonFiniteInput);
+        }
+        let mut p = SMatrix::<T, N, N>::zeros();
+        for i in 0..h {
+            p[(i, i)] = params.sigma_p0 * params.sigma_p0;
+            p[(h + i, h + i)] = params.sigma_v0 * params.sigma_v0;
+        }
+        Ok(Node {
+            id,
+            algorithm,
+            variant: algorithm.variant(),
+            params,
+            site,
+            x,
+            p,
+            x_prior: x,
+            p_prior: p,
+            t_last: None,
+            epoch: 0,
+            phase: Phase::Fresh,
+            reference: None,
+            adaptive: Adaptive::default(),
+            vb: VbState::default(),
+        })
+    }
+
+    /// Prediction to epoch `epoch` at time `t_s` (spec §2, §6a). The first
+    /// call only records the time: the initial state is epoch 0's prior.
+    /// Refused (state untouched) if the epoch or time does not advance.
+    pub fn predict(&mut self, epoch: u32, t_s: T) -> Result<PredictReport<T>, Error> {
+        if !t_s.finite() {
+            return Err(Error::TimeNotIncreasing);
+        }
+        let report = match self.t_last {
+            None => PredictReport::Initialised,
+            Some(t_prev) => {
+                if epoch <= self.epoch || t_s <= t_prev || self.phase == Phase::Predicted {
+                    return Err(Error::TimeNotIncreasing);
+                }
+                let gap = t_s - t_prev;
+                motion::predict(&mut self.x, &mut self.p, gap, &self.params);
+                PredictReport::Propagated { gap_s: gap }
+            }
+        };
+        self.t_last = Some(t_s);
+        self.epoch = epoch;
+        self.x_prior = self.x;
+        self.p_prior = self.p;
+        self.phase = Phase::Predicted;
+        Ok(report)
+    }
+
+    /// Local update with this UAV's ranges of the epoch (spec §3-§5, App. A-B).
+    /// Any input is accepted: bad links are dropped and reported, a failed
+    /// update is skipped and reported. Must follow [`Node::predict`].
+    pub fn update(
+        &mut self,
+        uu: &[UuRange<T>],
+        ub: &[UbRange<T>],
+    ) -> Result<UpdateReport<T, L, B>, Error> {
+        if self.phase != Phase::Predicted {
+            return Err(Error::OutOfOrder);
+        }
+        self.phase = Phase::Updated;
+        let guards = Guards {
+            min_predicted: self.params.min_predicted_range_m,
+            max_range: self.params.max_range_m,
+        };
+        let (rows, links) = observation::build::<T, L, N, B, M>(
+            self.id,
+            &self.x,
+            &self.site,
+            uu,
+            ub,
+            self.variant.cooperative,
+            &guards,
+            self.reference,
+        );
+        if links.reference.is_some() {
+            if links.reference_changed {
+                trace!("uav {}: reference station changed", self.id);
+            }
+            self.reference = links.reference;
+        }
+        let mut report = UpdateReport {
+            links,
+            uu: None,
+            ub: None,
+            outcome: UpdateOutcome::Skipped(SkipReason::NoObservations),
+            iterations: None,
+        };
+        if rows.is_empty() {
+            if self.variant.local == LocalUpdate::VariationalBayes {
+                self.vb.layout = None;
+            }
+            return Ok(report);
+        }
+        let p = &self.params;
+        let proj = Projection::new(&self.p, &rows);
+        let r0 = noise::structured(&rows, p.s0_uu(), p.s0_ub());
+        let mut steps: (Option<GroupStep<T>>, Option<GroupStep<T>>) = (None, None);
+        let result: Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason> = match self
+            .variant
+            .local
+        {
+            LocalUpdate::Kalman => {
+                let r = match self.variant.noise {
+                    NoiseModel::Fixed => Some(r0),
+                    NoiseModel::Unified { compensate } => self
+                        .unified_noise(&rows, &proj, compensate)
+                        .map(|(r, step)| {
+                            steps = (step, step);
+                            r
+                        }),
+                    NoiseModel::Grouped { compensate } => {
+                        let (r, uu, ub) = self.grouped_noise(&rows, &proj, compensate);
+                        steps = (uu, ub);
+                        r
+                    }
+                };
+                match r {
+                    Some(r) => update::kalman(&self.p, &proj, &rows, &r).map(|post| (post, None)),
+                    None => Err(SkipReason::NonFinite),
+                }
+            }
+            LocalUpdate::VariationalBayes => {
+                update::variational_bayes(&self.p, &rows, &r0, &mut self.vb, &self.params)
+                    .map(|(post, it)| (post, Some(it)))
+            }
+            LocalUpdate::Correntropy => {
+                update::correntropy(&self.p, &proj, &rows, &r0, &self.params)
+                    .map(|(post, it)| (post, Some(it)))
+            }
+        };
+        let compensated = matches!(
+            self.variant.noise,
+            NoiseModel::Unified { compensate: true } | NoiseModel::Grouped { compensate: true }
+        );
+        let r_used = match &result {
+            Ok((post, _)) => post.r,
+            Err(_) => r0,
+        };
+        let (sig_uu, sig_ub) = noise::implied_sigmas(&rows, &r_used);
+        let group = |rows_n: usize, sigma: Option<T>, step: Option<GroupStep<T>>| {
+            sigma.map(|sigma_m| GroupReport {
+                rows: rows_n as u8,
+                sigma_m,
+                lambda: if compensated {
+                    step.map(|s| s.lambda)
+                } else {
+                    None
+                },
+                floored: step.is_some_and(|s| s.floored),
+            })
+        };
+        report.uu = group(rows.uu_len(), sig_uu, steps.0);
+        report.ub = group(rows.ub_len(), sig_ub, steps.1);
+        match result {
+            Ok((post, iterations)) => {
+                self.x += post.dx;
+                self.p = post.p;
+                report.outcome = UpdateOutcome::Updated;
+                report.iterations = iterations;
+            }
+            Err(reason) => {
+                alert!("uav {}: update skipped", self.id);
+                report.outcome = UpdateOutcome::Skipped(reason);
+            }
+        }
+        Ok(report)
+    }
+
+    /// The unified layout: one group over all rows, `R = var I` (spec §5.1).
+    fn unified_noise(
+        &mut self,
+        rows: &observation::Rows<T, M>,
+        proj: &Projection<T, N, M>,
+        compensate: bool,
+    ) -> Option<(SMatrix<T, M, M>, Option<GroupStep<T>>)> {
+        let p = &self.params;
+        let (s0_uu, s0_ub) = (p.s0_uu(), p.s0_ub());
+        let two = T::lit(2.0);
+        let floor_base = match (rows.uu_len() > 0, rows.ub_len() > 0) {
+            (true, true) => s0_uu.min(two * s0_ub),
+            (true, false) => s0_uu,
+            _ => two * s0_ub,
+        };
+        let inp = GroupInput {
+            m: rows.len(),
+            vtv: sum_sq(rows.residuals()),
+            tr_hph: trace_range(&proj.hph, 0, rows.len()),
+            prior: noise::r0_trace_per_obs(rows, s0_uu, s0_ub),
+            c: T::one(),
+            floor: p.eta * floor_base,
+            compensate,
+        };
+        let step = self.adaptive.unified.advance(&inp, p)?;
+        Some((noise::uniform(rows.len(), step.var), Some(step)))
+    }
+
+    /// The grouped layout: U-U and U-B groups, each with its own variance
+    /// in the structured R (spec §5.1).
+    fn grouped_noise(
+        &mut self,
+        rows: &observation::Rows<T, M>,
+        proj: &Projection<T, N, M>,
+        compensate: bool,
+    ) -> GroupedNoise<T, M> {
+        let p = &self.params;
+        let (s0_uu, s0_ub) = (p.s0_uu(), p.s0_ub());
+        let two = T::lit(2.0);
+        let (muu, m) = (rows.uu_len(), rows.len());
+        let z = rows.residuals();
+        let mut ok = true;
+        let mut step_uu = None;
+        let mut step_ub = None;
+        if muu > 0 {
+            let inp = GroupInput {
+                m: muu,
+                vtv: sum_sq(&z[..muu]),
+                tr_hph: trace_range(&proj.hph, 0, muu),
+                prior: s0_uu,
+                c: T::one(),
+                floor: p.eta * s0_uu,
+                compensate,
+            };
+            step_uu = self.adaptive.uu.advance(&inp, p);
+            ok &= step_uu.is_some();
+        }
+        if m > muu {
+            let inp = GroupInput {
+                m: m - muu,
+                vtv: sum_sq(&z[muu..]),
+                tr_hph: trace_range(&proj.hph, muu, m),
+                prior: two * s0_ub,
+                c: two,
+                floor: p.eta * s0_ub,
+                compensate,
+            };
+            step_ub = self.adaptive.ub.advance(&inp, p);
+            ok &= step_ub.is_some();
+        }
+        if !ok {
+            return (None, step_uu, step_ub);
+        }
+        let var_uu = step_uu.map_or(s0_uu, |s| s.var);
+        let var_ub = step_ub.map_or(s0_ub, |s| s.var);
+        (
+            Some(noise::structured(rows, var_uu, var_ub)),
+            step_uu,
+            step_ub,
+        )
+    }
+
+    /// This UAV's fusion message from its local posterior (spec §6).
+    /// `None` if the posterior is not positive definite; then send nothing
+    /// (the node's own fusion falls back to its prior).
+    pub fn message(&self) -> Option<Message<T, N>> {
+        if self.phase != Phase::Updated {
+            return None;
+        }
+        Message::from_posterior(self.id as u8, self.epoch, &self.x, &self.p)
+    }
+
+    fn check(&self, msg: &Message<T, N>) -> Result<(), Rejection> {
+        if msg.sender as usize >= L {
+            return Err(Rejection::UnknownSender);
+        }
+        if msg.epoch < self.epoch {
+            return Err(Rejection::Stale);
+        }
+        if msg.epoch > self.epoch {
+            return Err(Rejection::Future);
+        }
+        msg.check_content()
+    }
+
+    /// Fast CI over the messages of this epoch that arrived (spec §6): pass
+    /// every message you have, your own included, in any order. Late,
+    /// future, duplicate, unknown, non-finite and non-positive-definite
+    /// messages are counted and not fused. If the own message is missing or
+    /// fails, the prior takes its place. Must follow [`Node::update`].
+    pub fn fuse(&mut self, messages: &[Message<T, N>]) -> Result<FuseReport<T, L>, Error> {
+        if self.phase != Phase::Updated {
+            return Err(Error::OutOfOrder);
+        }
+        let mut report = FuseReport {
+            outcome: FuseOutcome::NotCooperative,
+            weights: [T::zero(); L],
+            own_fallback: false,
+            rejected: Rejections::default(),
+        };
+        if !self.variant.cooperative {
+            self.phase = Phase::Fused;
+            return Ok(report);
+        }
+        let mut by_sender: [Option<usize>; L] = [None; L];
+        for (idx, msg) in messages.iter().enumerate() {
+            match self.check(msg) {
+                Err(r) => report.rejected.count(r),
+                Ok(()) => {
+                    let slot = &mut by_sender[msg.sender as usize];
+                    if slot.is_some() {
+                        report.rejected.count(Rejection::Duplicate);
+                    } else {
+                        *slot = Some(idx);
+                    }
+                }
+            }
+        }
+        let fallback;
+        let own: &Message<T, N> = match by_sender[self.id] {
+            Some(i) => &messages[i],
+            None => {
+                report.own_fallback = true;
+                match Message::from_posterior(
+                    self.id as u8,
+                    self.epoch,
+                    &self.x_prior,
+                    &self.p_prior,
+                ) {
+                    Some(m) => {
+                        fallback = m;
+                        &fallback
+                    }
+                    None => {
+                        // Cannot happen for a prior that came from predict;
+                        // keep the prior rather than fuse with nothing valid.
+                        self.x = self.x_prior;
+                        self.p = self.p_prior;
+                        self.phase = Phase::Fused;
+                        report.outcome = FuseOutcome::FusedNotPositiveDefinite;
+                        return Ok(report);
+                    }
+                }
+            }
+        };
+        let id = self.id;
+        let others = by_sender
+            .iter()
+            .enumerate()
+            .filter(move |(j, _)| *j != id)
+            .filter_map(|(_, i)| i.map(|i| &messages[i]));
+        match fast_ci(own, others, |j, w| {
+            if let Some(slot) = report.weights.get_mut(j) {
+                *slot = w;
+            }
+        }) {
+            Some(f) => {
+                self.x = f.x;
+                self.p = f.p;
+                report.outcome = FuseOutcome::Fused;
+            }
+            None => {
+                report.weights = [T::zero(); L];
+                if report.own_fallback {
+                    self.x = self.x_prior;
+                    self.p = self.p_prior;
+                }
+                report.outcome = FuseOutcome::FusedNotPositiveDefinite;
+            }
+        }
+        self.phase = Phase::Fused;
+        Ok(report)
+    }
+
+    /// This UAV's estimate of itself (spec §6a): after fusion for a
+    /// cooperative filter, after the update for S-EKF.
+    pub fn estimate(&self) -> Estimate<T> {
+        self.estimate_of(self.id)
+    }
+
+    /// This filter's estimate of UAV `u` (clamped to `L - 1`).
+    pub fn estimate_of(&self, u: usize) -> Estimate<T> {
+        let u = u.min(L - 1);
+        let h = 3 * L;
+        let mut state = Kinematic::default();
+        let mut tr = T::zero();
+        for a in 0..3 {
+            state.pos[a] = self.x[3 * u + a];
+            state.vel[a] = self.x[h + 3 * u + a];
+            tr += self.p[(3 * u + a, 3 * u + a)];
+        }
+        Estimate {
+            state,
+            pos_std_m: tr.sqrt(),
+        }
+    }
+
+    /// The UAV this filter runs on.
+    pub fn id(&self) -> usize {
+        self.id
+    }
+
+    /// The algorithm.
+    pub fn algorithm(&self) -> Algorithm {
+        self.algorithm
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params<T> {
+        &self.params
+    }
+
+    /// The whole state `x = [p^1..p^L, v^1..v^L]`.
+    pub fn state(&self) -> &SVector<T, N> {
+        &self.x
+    }
+
+    /// The whole covariance P.
+    pub fn covariance(&self) -> &SMatrix<T, N, N> {
+        &self.p
+    }
+
+    /// The adaptive recursion's state.
+    pub fn adaptive(&self) -> &Adaptive<T> {
+        &self.adaptive
+    }
+
+    /// VBAKF's statistics.
+    pub fn vb_state(&self) -> &VbState<T, M> {
+        &self.vb
+    }
+
+    /// The epoch of the last [`Node::predict`].
+    pub fn epoch(&self) -> u32 {
+        self.epoch
+    }
+
+    /// The reference station of the last epoch with a U-B group.
+    pub fn reference(&self) -> Option<usize> {
+        self.reference
+    }
+}
+
+/// R of the grouped layout (`None` if a group could not advance) and the two group steps.
+type GroupedNoise<T, const M: usize> = (
+    Option<SMatrix<T, M, M>>,
+    Option<GroupStep<T>>,
+    Option<GroupStep<T>>,
+);
+
+fn sum_sq<T: Real>(v: &[T]) -> T {
+    v.iter().fold(T::zero(), |s, &x| s + x * x)
+}
+
+fn trace_range<T: Real, const M: usize>(a: &SMatrix<T, M, M>, lo: usize, hi: usize) -> T {
+    (lo..hi).fold(T::zero(), |s, i| s + a[(i, i)])
+}
