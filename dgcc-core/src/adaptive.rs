@@ -153,3 +153,90 @@ impl<T: Real> Default for Adaptive<T> {
         }
     }
 }
+
+/// One epoch's innovation sums by observation type, the input of both layouts.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Sums<T> {
+    /// U-U rows.
+    pub m_uu: usize,
+    /// Single-difference rows.
+    pub m_ub: usize,
+    /// `v^T v` over the U-U rows, m^2.
+    pub vtv_uu: T,
+    /// `v^T v` over the single differences, m^2.
+    pub vtv_ub: T,
+    /// `tr(H P- H^T)` over the U-U rows, m^2.
+    pub tr_uu: T,
+    /// `tr(H P- H^T)` over the single differences, m^2.
+    pub tr_ub: T,
+}
+
+/// The grouped layout's result: a step per group that had rows.
+pub type GroupedSteps<T> = (Option<GroupStep<T>>, Option<GroupStep<T>>);
+
+impl<T: Real> Adaptive<T> {
+    /// The unified layout (D-AKF, DCC-AKF): one group over all rows, a-priori
+    /// value `tr(R0)/m`, floor `eta min(s0_uu, 2 s0_ub)` over the types
+    /// present, structure `I_m`. `None` (state unchanged) without rows or
+    /// with a non-finite input.
+    pub fn step_unified(&mut self, s: &Sums<T>, compensate: bool, p: &Params<T>) -> Option<GroupStep<T>> {
+        let m = s.m_uu + s.m_ub;
+        if m == 0 {
+            return None;
+        }
+        let (s0_uu, s0_ub) = (p.s0_uu(), p.s0_ub());
+        let two = T::lit(2.0);
+        let floor_base = match (s.m_uu > 0, s.m_ub > 0) {
+            (true, true) => s0_uu.min(two * s0_ub),
+            (true, false) => s0_uu,
+            _ => two * s0_ub,
+        };
+        let m_uu = T::lit(s.m_uu as f64);
+        let m_ub = T::lit(s.m_ub as f64);
+        let inp = GroupInput {
+            m,
+            vtv: s.vtv_uu + s.vtv_ub,
+            tr_hph: s.tr_uu + s.tr_ub,
+            prior: (m_uu * s0_uu + two * m_ub * s0_ub) / T::lit(m as f64),
+            c: T::one(),
+            floor: p.eta * floor_base,
+            compensate,
+        };
+        self.unified.advance(&inp, p)
+    }
+
+    /// The grouped layout (DG-AKF, DGCC-AKF): the U-U group (`c = 1`, floor
+    /// `eta s0_uu`) and the U-B group (`c = 2`, floor `eta s0_ub`), each
+    /// advanced only when it has rows. `None` if a group with rows could not
+    /// advance (non-finite input); the other group's state may have advanced.
+    pub fn step_grouped(&mut self, s: &Sums<T>, compensate: bool, p: &Params<T>) -> Option<GroupedSteps<T>> {
+        let (s0_uu, s0_ub) = (p.s0_uu(), p.s0_ub());
+        let two = T::lit(2.0);
+        let mut out = (None, None);
+        if s.m_uu > 0 {
+            let inp = GroupInput {
+                m: s.m_uu,
+                vtv: s.vtv_uu,
+                tr_hph: s.tr_uu,
+                prior: s0_uu,
+                c: T::one(),
+                floor: p.eta * s0_uu,
+                compensate,
+            };
+            out.0 = Some(self.uu.advance(&inp, p)?);
+        }
+        if s.m_ub > 0 {
+            let inp = GroupInput {
+                m: s.m_ub,
+                vtv: s.vtv_ub,
+                tr_hph: s.tr_ub,
+                prior: two * s0_ub,
+                c: two,
+                floor: p.eta * s0_ub,
+                compensate,
+            };
+            out.1 = Some(self.ub.advance(&inp, p)?);
+        }
+        Some(out)
+    }
+}

@@ -5,7 +5,7 @@
 //! The eight algorithms are configurations of this one type
 //! ([`crate::Algorithm::variant`]).
 
-use crate::adaptive::{Adaptive, GroupInput, GroupStep};
+use crate::adaptive::{Adaptive, GroupStep, Sums};
 use crate::config::{Algorithm, LocalUpdate, NoiseModel, Params, Variant};
 use crate::error::Error;
 use crate::fmt::{alert, trace};
@@ -318,16 +318,21 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             LocalUpdate::Kalman => {
                 let r = match self.variant.noise {
                     NoiseModel::Fixed => Some(r0),
-                    NoiseModel::Unified { compensate } => self
-                        .unified_noise(&rows, &proj, compensate)
-                        .map(|(r, step)| {
-                            steps = (step, step);
-                            r
-                        }),
+                    NoiseModel::Unified { compensate } => {
+                        let sums = Self::sums(&rows, &proj);
+                        self.adaptive.step_unified(&sums, compensate, p).map(|step| {
+                            steps = (Some(step), Some(step));
+                            noise::uniform(rows.len(), step.var)
+                        })
+                    }
                     NoiseModel::Grouped { compensate } => {
-                        let (r, uu, ub) = self.grouped_noise(&rows, &proj, compensate);
-                        steps = (uu, ub);
-                        r
+                        let sums = Self::sums(&rows, &proj);
+                        self.adaptive.step_grouped(&sums, compensate, p).map(|(uu, ub)| {
+                            steps = (uu, ub);
+                            let var_uu = uu.map_or(p.s0_uu(), |s| s.var);
+                            let var_ub = ub.map_or(p.s0_ub(), |s| s.var);
+                            noise::structured(&rows, var_uu, var_ub)
+                        })
                     }
                 };
                 match r {
@@ -382,86 +387,18 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         Ok(report)
     }
 
-    /// The unified layout: one group over all rows, `R = var I` (spec §5.1).
-    fn unified_noise(
-        &mut self,
-        rows: &observation::Rows<T, M>,
-        proj: &Projection<T, N, M>,
-        compensate: bool,
-    ) -> Option<(SMatrix<T, M, M>, Option<GroupStep<T>>)> {
-        let p = &self.params;
-        let (s0_uu, s0_ub) = (p.s0_uu(), p.s0_ub());
-        let two = T::lit(2.0);
-        let floor_base = match (rows.uu_len() > 0, rows.ub_len() > 0) {
-            (true, true) => s0_uu.min(two * s0_ub),
-            (true, false) => s0_uu,
-            _ => two * s0_ub,
-        };
-        let inp = GroupInput {
-            m: rows.len(),
-            vtv: sum_sq(rows.residuals()),
-            tr_hph: trace_range(&proj.hph, 0, rows.len()),
-            prior: noise::r0_trace_per_obs(rows, s0_uu, s0_ub),
-            c: T::one(),
-            floor: p.eta * floor_base,
-            compensate,
-        };
-        let step = self.adaptive.unified.advance(&inp, p)?;
-        Some((noise::uniform(rows.len(), step.var), Some(step)))
-    }
-
-    /// The grouped layout: U-U and U-B groups, each with its own variance
-    /// in the structured R (spec §5.1).
-    fn grouped_noise(
-        &mut self,
-        rows: &observation::Rows<T, M>,
-        proj: &Projection<T, N, M>,
-        compensate: bool,
-    ) -> GroupedNoise<T, M> {
-        let p = &self.params;
-        let (s0_uu, s0_ub) = (p.s0_uu(), p.s0_ub());
-        let two = T::lit(2.0);
+    /// The adaptive recursion's input from the epoch's rows and prior projection.
+    fn sums(rows: &observation::Rows<T, M>, proj: &Projection<T, N, M>) -> Sums<T> {
         let (muu, m) = (rows.uu_len(), rows.len());
         let z = rows.residuals();
-        let mut ok = true;
-        let mut step_uu = None;
-        let mut step_ub = None;
-        if muu > 0 {
-            let inp = GroupInput {
-                m: muu,
-                vtv: sum_sq(&z[..muu]),
-                tr_hph: trace_range(&proj.hph, 0, muu),
-                prior: s0_uu,
-                c: T::one(),
-                floor: p.eta * s0_uu,
-                compensate,
-            };
-            step_uu = self.adaptive.uu.advance(&inp, p);
-            ok &= step_uu.is_some();
+        Sums {
+            m_uu: muu,
+            m_ub: m - muu,
+            vtv_uu: sum_sq(&z[..muu]),
+            vtv_ub: sum_sq(&z[muu..]),
+            tr_uu: trace_range(&proj.hph, 0, muu),
+            tr_ub: trace_range(&proj.hph, muu, m),
         }
-        if m > muu {
-            let inp = GroupInput {
-                m: m - muu,
-                vtv: sum_sq(&z[muu..]),
-                tr_hph: trace_range(&proj.hph, muu, m),
-                prior: two * s0_ub,
-                c: two,
-                floor: p.eta * s0_ub,
-                compensate,
-            };
-            step_ub = self.adaptive.ub.advance(&inp, p);
-            ok &= step_ub.is_some();
-        }
-        if !ok {
-            return (None, step_uu, step_ub);
-        }
-        let var_uu = step_uu.map_or(s0_uu, |s| s.var);
-        let var_ub = step_ub.map_or(s0_ub, |s| s.var);
-        (
-            Some(noise::structured(rows, var_uu, var_ub)),
-            step_uu,
-            step_ub,
-        )
     }
 
     /// This UAV's fusion message from its local posterior (spec §6).
@@ -644,13 +581,6 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         self.reference
     }
 }
-
-/// R of the grouped layout (`None` if a group could not advance) and the two group steps.
-type GroupedNoise<T, const M: usize> = (
-    Option<SMatrix<T, M, M>>,
-    Option<GroupStep<T>>,
-    Option<GroupStep<T>>,
-);
 
 fn sum_sq<T: Real>(v: &[T]) -> T {
     v.iter().fold(T::zero(), |s, &x| s + x * x)

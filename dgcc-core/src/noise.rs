@@ -34,17 +34,6 @@ pub(crate) fn uniform<T: Real, const M: usize>(m: usize, var: T) -> SMatrix<T, M
     r
 }
 
-/// `tr(R0) / m = (m_uu s0_uu + 2 m_ub s0_ub) / m`, m^2 (needs `m >= 1`).
-pub(crate) fn r0_trace_per_obs<T: Real, const M: usize>(
-    rows: &Rows<T, M>,
-    s0_uu: T,
-    s0_ub: T,
-) -> T {
-    let m_uu = T::lit(rows.uu_len() as f64);
-    let m_ub = T::lit(rows.ub_len() as f64);
-    (m_uu * s0_uu + T::lit(2.0) * m_ub * s0_ub) / T::lit(rows.len() as f64)
-}
-
 /// The per-link standard deviations implied by an R over the epoch's rows,
 /// as FORMATS.md defines them for `estimates.csv`: `sigma_uu =
 /// sqrt(mean diag over U-U rows)`, `sigma_ub = sqrt(mean diag over the
