@@ -179,7 +179,12 @@ impl<T: Real> Adaptive<T> {
     /// value `tr(R0)/m`, floor `eta min(s0_uu, 2 s0_ub)` over the types
     /// present, structure `I_m`. `None` (state unchanged) without rows or
     /// with a non-finite input.
-    pub fn step_unified(&mut self, s: &Sums<T>, compensate: bool, p: &Params<T>) -> Option<GroupStep<T>> {
+    pub fn step_unified(
+        &mut self,
+        s: &Sums<T>,
+        compensate: bool,
+        p: &Params<T>,
+    ) -> Option<GroupStep<T>> {
         let m = s.m_uu + s.m_ub;
         if m == 0 {
             return None;
@@ -209,7 +214,12 @@ impl<T: Real> Adaptive<T> {
     /// `eta s0_uu`) and the U-B group (`c = 2`, floor `eta s0_ub`), each
     /// advanced only when it has rows. `None` if a group with rows could not
     /// advance (non-finite input); the other group's state may have advanced.
-    pub fn step_grouped(&mut self, s: &Sums<T>, compensate: bool, p: &Params<T>) -> Option<GroupedSteps<T>> {
+    pub fn step_grouped(
+        &mut self,
+        s: &Sums<T>,
+        compensate: bool,
+        p: &Params<T>,
+    ) -> Option<GroupedSteps<T>> {
         let (s0_uu, s0_ub) = (p.s0_uu(), p.s0_ub());
         let two = T::lit(2.0);
         let mut out = (None, None);

@@ -112,8 +112,7 @@ pub struct FuseReport<T, const L: usize> {
     pub outcome: FuseOutcome,
     /// CI weight per UAV (0 for a UAV whose message was not fused).
     pub weights: [T; L],
-    /// The own posterior failed its check (or its message was not given):
-    /// the prior took its place (spec §6).
+    /// The own posterior failed its check: the prior took its place (spec §6).
     pub own_fallback: bool,
     /// Messages not fused, by reason.
     pub rejected: Rejections,
@@ -320,19 +319,23 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                     NoiseModel::Fixed => Some(r0),
                     NoiseModel::Unified { compensate } => {
                         let sums = Self::sums(&rows, &proj);
-                        self.adaptive.step_unified(&sums, compensate, p).map(|step| {
-                            steps = (Some(step), Some(step));
-                            noise::uniform(rows.len(), step.var)
-                        })
+                        self.adaptive
+                            .step_unified(&sums, compensate, p)
+                            .map(|step| {
+                                steps = (Some(step), Some(step));
+                                noise::uniform(rows.len(), step.var)
+                            })
                     }
                     NoiseModel::Grouped { compensate } => {
                         let sums = Self::sums(&rows, &proj);
-                        self.adaptive.step_grouped(&sums, compensate, p).map(|(uu, ub)| {
-                            steps = (uu, ub);
-                            let var_uu = uu.map_or(p.s0_uu(), |s| s.var);
-                            let var_ub = ub.map_or(p.s0_ub(), |s| s.var);
-                            noise::structured(&rows, var_uu, var_ub)
-                        })
+                        self.adaptive
+                            .step_grouped(&sums, compensate, p)
+                            .map(|(uu, ub)| {
+                                steps = (uu, ub);
+                                let var_uu = uu.map_or(p.s0_uu(), |s| s.var);
+                                let var_ub = ub.map_or(p.s0_ub(), |s| s.var);
+                                noise::structured(&rows, var_uu, var_ub)
+                            })
                     }
                 };
                 match r {
@@ -403,9 +406,11 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
 
     /// This UAV's fusion message from its local posterior (spec §6).
     /// `None` if the posterior is not positive definite; then send nothing
-    /// (the node's own fusion falls back to its prior).
+    /// (the node's own fusion falls back to its prior). Must follow
+    /// [`Node::update`] (or come after [`Node::fuse`] of the same epoch,
+    /// which it then describes instead).
     pub fn message(&self) -> Option<Message<T, N>> {
-        if self.phase != Phase::Updated {
+        if !matches!(self.phase, Phase::Updated | Phase::Fused) {
             return None;
         }
         Message::from_posterior(self.id as u8, self.epoch, &self.x, &self.p)
@@ -424,11 +429,13 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         msg.check_content()
     }
 
-    /// Fast CI over the messages of this epoch that arrived (spec §6): pass
-    /// every message you have, your own included, in any order. Late,
-    /// future, duplicate, unknown, non-finite and non-positive-definite
-    /// messages are counted and not fused. If the own message is missing or
-    /// fails, the prior takes its place. Must follow [`Node::update`].
+    /// Fast CI over the messages of this epoch that arrived (spec §6), in
+    /// any order. Passing the node's own message (from [`Node::message`])
+    /// among them saves one inversion; without it the node forms it from its
+    /// posterior. Late, future, duplicate, unknown, non-finite and
+    /// non-positive-definite messages are counted and not fused. If the own
+    /// posterior is not positive definite, the prior takes its place and
+    /// the report says so. Must follow [`Node::update`].
     pub fn fuse(&mut self, messages: &[Message<T, N>]) -> Result<FuseReport<T, L>, Error> {
         if self.phase != Phase::Updated {
             return Err(Error::OutOfOrder);
@@ -457,31 +464,40 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 }
             }
         }
-        let fallback;
+        // The own term: the own message if it was given and passed its
+        // check, else the own posterior, else (posterior not SPD) the prior.
+        let computed;
         let own: &Message<T, N> = match by_sender[self.id] {
             Some(i) => &messages[i],
             None => {
-                report.own_fallback = true;
-                match Message::from_posterior(
-                    self.id as u8,
-                    self.epoch,
-                    &self.x_prior,
-                    &self.p_prior,
-                ) {
-                    Some(m) => {
-                        fallback = m;
-                        &fallback
-                    }
+                let from_posterior =
+                    Message::from_posterior(self.id as u8, self.epoch, &self.x, &self.p);
+                let m = match from_posterior {
+                    Some(m) => m,
                     None => {
-                        // Cannot happen for a prior that came from predict;
-                        // keep the prior rather than fuse with nothing valid.
-                        self.x = self.x_prior;
-                        self.p = self.p_prior;
-                        self.phase = Phase::Fused;
-                        report.outcome = FuseOutcome::FusedNotPositiveDefinite;
-                        return Ok(report);
+                        report.own_fallback = true;
+                        match Message::from_posterior(
+                            self.id as u8,
+                            self.epoch,
+                            &self.x_prior,
+                            &self.p_prior,
+                        ) {
+                            Some(m) => m,
+                            None => {
+                                // Cannot happen for a prior that came from
+                                // predict; keep the prior rather than fuse
+                                // with nothing valid.
+                                self.x = self.x_prior;
+                                self.p = self.p_prior;
+                                self.phase = Phase::Fused;
+                                report.outcome = FuseOutcome::FusedNotPositiveDefinite;
+                                return Ok(report);
+                            }
+                        }
                     }
-                }
+                };
+                computed = m;
+                &computed
             }
         };
         let id = self.id;
