@@ -220,3 +220,9 @@ pub(crate) fn symmetrize<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) {
         }
     }
 }
+
+/// Symmetric positive definite to working precision: every entry finite and
+/// a Cholesky factorisation succeeds (it reads the lower triangle).
+pub(crate) fn is_spd<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> bool {
+    a.iter().all(|v| v.finite()) && nalgebra::Cholesky::new(*a).is_some()
+}

@@ -375,6 +375,15 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         };
         report.uu = group(rows.uu_len(), sig_uu, steps.0);
         report.ub = group(rows.ub_len(), sig_ub, steps.1);
+        // The posterior must be SPD (spec §6 checks it before fusion; S-EKF
+        // never fuses, and a skipped update keeps the valid prior).
+        let result = result.and_then(|(post, it)| {
+            if crate::kernels::is_spd(&post.p) {
+                Ok((post, it))
+            } else {
+                Err(SkipReason::PosteriorNotPositiveDefinite)
+            }
+        });
         match result {
             Ok((post, iterations)) => {
                 self.x += post.dx;

@@ -21,6 +21,9 @@ pub enum SkipReason {
     PriorNotPositiveDefinite,
     /// The update produced a non-finite value; it was discarded.
     NonFinite,
+    /// The posterior covariance was not positive definite (rounding under
+    /// extreme geometry or noise); it was discarded.
+    PosteriorNotPositiveDefinite,
 }
 
 /// A posterior in error-state form.
