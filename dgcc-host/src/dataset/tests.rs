@@ -1,0 +1,1138 @@
+//! Reader, writer and validator tests: every bad-input rule of FORMATS.md with
+//! the file, line and column it must name, and write-then-read round trips.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use proptest::prelude::*;
+use rand::{Rng, RngExt, SeedableRng};
+
+use super::*;
+
+/// A scratch directory removed on drop.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new() -> Self {
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let dir = std::env::temp_dir().join(format!(
+            "dgcc-dataset-test-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch dir");
+        Scratch(dir)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+const TOML: &str = r#"format_version = 1
+name = "tiny"
+rate_hz = 10.0
+uavs = 2
+frame = "local ENU, metres, origin at BS0"     # free text
+
+[[period]]
+name = "uu-fault"
+uav = 1
+epochs = [[1, 2]]
+
+[[period]]
+name = "all"
+epochs = [[0, 1], [1, 3]]
+"#;
+
+const SITE_CSV: &str = "station,e_m,n_m,u_m,reference
+0,0,0,52,1
+1,8000,6000,47,0
+2,-12000,17000,61,0
+";
+
+// Line 1 header, 2 comment, 3-5 epoch 0 (out of order), 6 blank, 7-8 epoch 1.
+const UB_CSV: &str = "epoch,t_s,uav,station,range_m
+# epoch 0
+0,0,1,1,6000.25
+0,0,0,2,7000
+0,0,0,0,4500.5
+
+1,0.1,0,0,4501
+1,0.1,1,0,4502
+";
+
+const UU_CSV: &str = "epoch,t_s,uav,peer,range_m
+0,0,1,0,3000
+0,0,0,1,3000.5
+1,0.1,0,1,3001
+";
+
+const INIT_CSV: &str = "uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps
+1,100,200,4500,90,0,0
+0,-100,-200,4400,0,90,0.5
+";
+
+const TRUTH_CSV: &str = "epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps
+0,0,1,100,200,4500,90,0,0
+0,0,0,-100,-200,4400,0,90,0.5
+1,0.1,0,-100,-191,4400.05,0,90,0.5
+";
+
+const FILES: [(&str, &str); 6] = [
+    ("dataset.toml", TOML),
+    ("site.csv", SITE_CSV),
+    ("ub.csv", UB_CSV),
+    ("uu.csv", UU_CSV),
+    ("init.csv", INIT_CSV),
+    ("truth.csv", TRUTH_CSV),
+];
+
+/// Writes the base dataset with `file` replaced by `text` (`None`: left out).
+fn write_base(dir: &Path, file: &str, text: Option<&str>) {
+    for (name, base) in FILES {
+        let content = if name == file { text } else { Some(base) };
+        if let Some(c) = content {
+            std::fs::write(dir.join(name), c).expect("write");
+        }
+    }
+}
+
+/// Reads the base dataset with one file replaced.
+fn read_with(file: &str, text: Option<&str>) -> Result<Dataset, DatasetError> {
+    let s = Scratch::new();
+    write_base(&s.0, file, text);
+    read_dataset(&s.0)
+}
+
+/// The error of reading the base dataset with one file replaced.
+fn err_with(file: &str, text: &str) -> DatasetError {
+    match read_with(file, Some(text)) {
+        Ok(_) => panic!("{file} should be rejected:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// Asserts the error's file, line, column and column name.
+fn assert_at(
+    e: &DatasetError,
+    file: &str,
+    line: Option<usize>,
+    column: Option<usize>,
+    name: Option<&str>,
+) {
+    let loc = e.location().unwrap_or_else(|| panic!("no location in {e}"));
+    assert_eq!(
+        (loc.file.as_str(), loc.line, loc.column, loc.name.as_deref()),
+        (file, line, column, name),
+        "{e}"
+    );
+}
+
+/// The base dataset with line `line` (1-based) of `text` replaced.
+fn replace_line(text: &str, line: usize, new: &str) -> String {
+    let mut lines: Vec<&str> = text.split('\n').collect();
+    lines[line - 1] = new;
+    lines.join("\n")
+}
+
+fn ub_with(line: usize, new: &str) -> DatasetError {
+    err_with("ub.csv", &replace_line(UB_CSV, line, new))
+}
+
+// ---------------------------------------------------------------- good input
+
+#[test]
+fn reads_the_base_dataset_sorted() {
+    let ds = read_with("", None).expect("base dataset");
+    assert_eq!(ds.meta.name, "tiny");
+    assert_eq!(ds.meta.rate_hz, 10.0);
+    assert_eq!(ds.meta.uavs, 2);
+    assert_eq!(ds.meta.frame, "local ENU, metres, origin at BS0");
+    assert_eq!(
+        ds.meta.periods,
+        vec![
+            Period {
+                name: "uu-fault".into(),
+                uav: Some(1),
+                epochs: vec![[1, 2]]
+            },
+            Period {
+                name: "all".into(),
+                uav: None,
+                epochs: vec![[0, 1], [1, 3]]
+            },
+        ]
+    );
+    assert_eq!(ds.site.reference, 0);
+    assert_eq!(ds.site.geodetic_origin, None);
+    assert_eq!(
+        ds.site.stations[2],
+        Station {
+            id: 2,
+            enu: [-12000.0, 17000.0, 61.0]
+        }
+    );
+    let keys: Vec<_> = ds.ub.iter().map(|r| (r.epoch, r.uav, r.station)).collect();
+    assert_eq!(
+        keys,
+        [(0, 0, 0), (0, 0, 2), (0, 1, 1), (1, 0, 0), (1, 1, 0)]
+    );
+    assert_eq!(ds.ub[0].range_m, 4500.5);
+    assert_eq!(ds.ub[3].t_s, 0.1);
+    let keys: Vec<_> = ds
+        .uu
+        .iter()
+        .map(|r| (r.epoch, r.uav, r.peer, r.range_m))
+        .collect();
+    assert_eq!(
+        keys,
+        [(0, 0, 1, 3000.5), (0, 1, 0, 3000.0), (1, 0, 1, 3001.0)]
+    );
+    let init = ds.init.as_ref().expect("init");
+    assert_eq!(init[0].pos, [-100.0, -200.0, 4400.0]);
+    assert_eq!(init[1].vel, [90.0, 0.0, 0.0]);
+    let truth = ds.truth.as_ref().expect("truth");
+    assert_eq!(
+        truth.iter().map(|r| (r.epoch, r.uav)).collect::<Vec<_>>(),
+        [(0, 0), (0, 1), (1, 0)]
+    );
+    assert_eq!(truth[2].state.pos, [-100.0, -191.0, 4400.05]);
+    ds.validate().expect("read datasets validate");
+}
+
+#[test]
+fn optional_files_may_be_absent() {
+    let s = Scratch::new();
+    for (name, text) in &FILES[..3] {
+        std::fs::write(s.0.join(name), text).expect("write");
+    }
+    let ds = read_dataset(&s.0).expect("minimal dataset");
+    assert!(ds.uu.is_empty() && ds.init.is_none() && ds.truth.is_none());
+}
+
+#[test]
+fn header_columns_are_matched_by_name() {
+    let text = "range_m,station,uav,t_s,epoch\n6000,1,1,0,0\n7000,2,0,0,0\n4500.5,0,0,0,0\n4501,0,0,0.1,1\n4502,0,1,0.1,1\n";
+    let ds = read_with("ub.csv", Some(text)).expect("permuted header");
+    let base = read_with("", None).expect("base");
+    assert_eq!(ds.ub.len(), 5);
+    assert_eq!(
+        ds.ub[2],
+        UbRow {
+            epoch: 0,
+            t_s: 0.0,
+            uav: 1,
+            station: 1,
+            range_m: 6000.0
+        }
+    );
+    assert_eq!(ds.ub[0], base.ub[0]);
+    // Errors name the file's column.
+    let e = err_with("ub.csv", "range_m,station,uav,t_s,epoch\n-1,1,1,0,0\n");
+    assert_at(&e, "ub.csv", Some(2), Some(1), Some("range_m"));
+}
+
+#[test]
+fn bom_crlf_spaces_and_comments_are_accepted() {
+    let text = "\u{feff}# logger v2\r\nepoch, t_s, uav, station, range_m\r\n  # note\r\n0, 0, 0, 0, 4500.5\r\n\r\n0,0,0,2,7000\r\n0,0,1,1,6000.25\r\n1,0.1,0,0,4501\r\n1,0.1,1,0,4502";
+    let ds = read_with("ub.csv", Some(text)).expect("dialect");
+    assert_eq!(ds.ub.len(), 5);
+    assert_eq!(ds.ub[0].range_m, 4500.5);
+    // Lines are counted as in the file: the bad row below is line 4.
+    let e = err_with(
+        "ub.csv",
+        "# c\r\nepoch,t_s,uav,station,range_m\r\n\r\n0,0,0,0,x\r\n",
+    );
+    assert_at(&e, "ub.csv", Some(4), Some(5), Some("range_m"));
+}
+
+// ---------------------------------------------------------------- messages
+
+#[test]
+fn message_format() {
+    let e = ub_with(3, "0,0,1,1,-3");
+    assert_eq!(
+        e.to_string(),
+        "ub.csv:3:5 (range_m): expected a positive finite number, found \"-3\""
+    );
+}
+
+// ---------------------------------------------------------------- columns
+
+#[test]
+fn missing_column_in_header() {
+    let e = err_with("ub.csv", "epoch,t_s,uav,station\n0,0,0,0\n");
+    assert!(matches!(e, DatasetError::Header { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(1), Some(5), Some("range_m"));
+    assert!(e.to_string().contains("missing column \"range_m\""), "{e}");
+}
+
+#[test]
+fn extra_and_repeated_column_in_header() {
+    let e = err_with("ub.csv", "epoch,t_s,uav,station,range_m,snr\n");
+    assert!(matches!(e, DatasetError::Header { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(1), Some(6), Some("snr"));
+    let e = err_with("site.csv", "station,e_m,n_m,u_m,e_m,reference\n");
+    assert_at(&e, "site.csv", Some(1), Some(5), Some("e_m"));
+    assert!(e.to_string().contains("given twice"), "{e}");
+}
+
+#[test]
+fn empty_file_has_no_header() {
+    let e = err_with("uu.csv", "\n# only a comment\n");
+    assert!(matches!(e, DatasetError::Header { .. }), "{e}");
+    assert_at(&e, "uu.csv", Some(1), None, None);
+}
+
+#[test]
+fn missing_and_extra_fields_in_a_row() {
+    let e = ub_with(4, "0,0,0,2");
+    assert!(
+        matches!(
+            e,
+            DatasetError::FieldCount {
+                expected: 5,
+                found: 4,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_at(&e, "ub.csv", Some(4), Some(5), Some("range_m"));
+    let e = ub_with(4, "0,0,0,2,7000,9");
+    assert!(
+        matches!(
+            e,
+            DatasetError::FieldCount {
+                expected: 5,
+                found: 6,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_at(&e, "ub.csv", Some(4), Some(6), None);
+    let e = err_with(
+        "truth.csv",
+        &replace_line(TRUTH_CSV, 3, "0,0,0,-100,-200,4400,0,90"),
+    );
+    assert_at(&e, "truth.csv", Some(3), Some(9), Some("vu_mps"));
+}
+
+// ---------------------------------------------------------------- values
+
+#[test]
+fn non_numeric_values() {
+    let e = ub_with(5, "0,0,0,0,4500.5m");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(5), Some(5), Some("range_m"));
+    let e = ub_with(7, "1,,0,0,4501");
+    assert_at(&e, "ub.csv", Some(7), Some(2), Some("t_s"));
+    let e = err_with("site.csv", &replace_line(SITE_CSV, 3, "1,8000,north,47,0"));
+    assert_at(&e, "site.csv", Some(3), Some(3), Some("n_m"));
+    let e = err_with(
+        "init.csv",
+        &replace_line(INIT_CSV, 2, "1,100,200,4500,fast,0,0"),
+    );
+    assert_at(&e, "init.csv", Some(2), Some(5), Some("ve_mps"));
+}
+
+#[test]
+fn non_finite_values() {
+    for bad in ["inf", "-inf", "NaN", "1e400"] {
+        let e = ub_with(7, &format!("1,{bad},0,0,4501"));
+        assert_at(&e, "ub.csv", Some(7), Some(2), Some("t_s"));
+        assert!(e.to_string().contains("expected a finite number"), "{e}");
+    }
+    let e = err_with(
+        "truth.csv",
+        &replace_line(TRUTH_CSV, 4, "1,0.1,0,-100,-191,nan,0,90,0.5"),
+    );
+    assert_at(&e, "truth.csv", Some(4), Some(6), Some("u_m"));
+    let e = err_with("uu.csv", &replace_line(UU_CSV, 2, "0,0,1,0,inf"));
+    assert_at(&e, "uu.csv", Some(2), Some(5), Some("range_m"));
+}
+
+#[test]
+fn negative_or_zero_ranges() {
+    for bad in ["-3", "0", "-0", "0.0"] {
+        let e = ub_with(3, &format!("0,0,1,1,{bad}"));
+        assert_at(&e, "ub.csv", Some(3), Some(5), Some("range_m"));
+        assert!(
+            e.to_string().contains("expected a positive finite number"),
+            "{e}"
+        );
+    }
+    let e = err_with("uu.csv", &replace_line(UU_CSV, 4, "1,0.1,0,1,-1"));
+    assert_at(&e, "uu.csv", Some(4), Some(5), Some("range_m"));
+}
+
+#[test]
+fn non_integer_ids_and_epochs() {
+    for bad in ["1.0", "-1", "1e0", "one", "+1", ""] {
+        let e = ub_with(3, &format!("0,0,{bad},1,6000"));
+        assert!(matches!(e, DatasetError::Value { .. }), "{bad}: {e}");
+        assert_at(&e, "ub.csv", Some(3), Some(3), Some("uav"));
+    }
+    let e = ub_with(3, "0,0,1,1.5,6000");
+    assert_at(&e, "ub.csv", Some(3), Some(4), Some("station"));
+    let e = ub_with(7, "0.5,0.1,0,0,4501");
+    assert_at(&e, "ub.csv", Some(7), Some(1), Some("epoch"));
+    let e = ub_with(7, "4294967296,0.1,0,0,4501");
+    assert_at(&e, "ub.csv", Some(7), Some(1), Some("epoch"));
+    let e = err_with("uu.csv", &replace_line(UU_CSV, 2, "0,0,1,0.0,3000"));
+    assert_at(&e, "uu.csv", Some(2), Some(4), Some("peer"));
+    let e = err_with(
+        "site.csv",
+        &replace_line(SITE_CSV, 4, "2.0,-12000,17000,61,0"),
+    );
+    assert_at(&e, "site.csv", Some(4), Some(1), Some("station"));
+}
+
+// ---------------------------------------------------------------- ids
+
+#[test]
+fn unknown_uav_ids() {
+    let e = ub_with(4, "0,0,2,2,7000");
+    assert!(
+        matches!(e, DatasetError::UnknownUav { id: 2, uavs: 2, .. }),
+        "{e}"
+    );
+    assert_at(&e, "ub.csv", Some(4), Some(3), Some("uav"));
+    let e = err_with("uu.csv", &replace_line(UU_CSV, 3, "0,0,0,7,3000.5"));
+    assert!(matches!(e, DatasetError::UnknownUav { id: 7, .. }), "{e}");
+    assert_at(&e, "uu.csv", Some(3), Some(4), Some("peer"));
+    let e = err_with(
+        "init.csv",
+        &replace_line(INIT_CSV, 3, "2,-100,-200,4400,0,90,0.5"),
+    );
+    assert_at(&e, "init.csv", Some(3), Some(1), Some("uav"));
+    let e = err_with(
+        "truth.csv",
+        &replace_line(TRUTH_CSV, 2, "0,0,3,100,200,4500,90,0,0"),
+    );
+    assert_at(&e, "truth.csv", Some(2), Some(3), Some("uav"));
+}
+
+#[test]
+fn unknown_station_ids() {
+    let e = ub_with(8, "1,0.1,1,3,4502");
+    assert!(
+        matches!(e, DatasetError::UnknownStation { id: 3, .. }),
+        "{e}"
+    );
+    assert_at(&e, "ub.csv", Some(8), Some(4), Some("station"));
+    assert!(e.to_string().contains("(0, 1, 2)"), "{e}");
+}
+
+#[test]
+fn a_uav_is_not_its_own_peer() {
+    let e = err_with("uu.csv", &replace_line(UU_CSV, 4, "1,0.1,0,0,3001"));
+    assert_at(&e, "uu.csv", Some(4), Some(4), Some("peer"));
+}
+
+// ---------------------------------------------------------------- epochs and time
+
+#[test]
+fn epochs_that_go_backwards() {
+    let text = format!("{UB_CSV}0,0,1,2,6000\n");
+    let e = err_with("ub.csv", &text);
+    assert!(
+        matches!(
+            e,
+            DatasetError::EpochBackwards {
+                previous: 1,
+                found: 0,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_at(&e, "ub.csv", Some(9), Some(1), Some("epoch"));
+    let e = err_with("truth.csv", &format!("{TRUTH_CSV}0,0,1,0,0,0,0,0,0\n"));
+    assert_at(&e, "truth.csv", Some(5), Some(1), Some("epoch"));
+}
+
+#[test]
+fn duplicate_rows_for_one_link() {
+    let e = ub_with(5, "0,0,1,1,6001");
+    assert!(
+        matches!(e, DatasetError::Duplicate { first_line: 3, .. }),
+        "{e}"
+    );
+    assert_at(&e, "ub.csv", Some(5), Some(4), Some("station"));
+    assert!(e.to_string().contains("epoch 0, uav 1, station 1"), "{e}");
+    let e = err_with("uu.csv", &format!("{UU_CSV}1,0.1,0,1,3002\n"));
+    assert!(
+        matches!(e, DatasetError::Duplicate { first_line: 4, .. }),
+        "{e}"
+    );
+    assert_at(&e, "uu.csv", Some(5), Some(4), Some("peer"));
+    let e = err_with("truth.csv", &format!("{TRUTH_CSV}1,0.1,0,0,0,0,0,0,0\n"));
+    assert_at(&e, "truth.csv", Some(5), Some(3), Some("uav"));
+    let e = err_with("init.csv", &format!("{INIT_CSV}1,0,0,0,0,0,0\n"));
+    assert!(
+        matches!(e, DatasetError::Duplicate { first_line: 2, .. }),
+        "{e}"
+    );
+    assert_at(&e, "init.csv", Some(4), Some(1), Some("uav"));
+    let e = err_with("site.csv", &format!("{SITE_CSV}1,0,0,0,0\n"));
+    assert_at(&e, "site.csv", Some(5), Some(1), Some("station"));
+}
+
+#[test]
+fn t_s_differs_within_an_epoch() {
+    let e = ub_with(4, "0,0.001,0,2,7000");
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(4), Some(2), Some("t_s"));
+    // Across files: a microsecond is tolerated, a millisecond is not.
+    read_with(
+        "truth.csv",
+        Some(&replace_line(
+            TRUTH_CSV,
+            4,
+            "1,0.1000005,0,-100,-191,4400.05,0,90,0.5",
+        )),
+    )
+    .expect("within tolerance");
+    let e = err_with(
+        "truth.csv",
+        &replace_line(TRUTH_CSV, 4, "1,0.101,0,-100,-191,4400.05,0,90,0.5"),
+    );
+    assert_at(&e, "truth.csv", Some(4), Some(2), Some("t_s"));
+    assert!(e.to_string().contains("ub.csv:7"), "{e}");
+}
+
+#[test]
+fn t_s_must_increase_with_the_epoch() {
+    let e = ub_with(7, "1,0,0,0,4501");
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(7), Some(2), Some("t_s"));
+    // A new epoch in uu.csv between ub.csv's epochs must fit between their times.
+    let e = err_with("uu.csv", &format!("{UU_CSV}5,0.05,0,1,3001\n"));
+    assert_at(&e, "uu.csv", Some(5), Some(2), Some("t_s"));
+}
+
+// ---------------------------------------------------------------- site
+
+#[test]
+fn site_with_no_reference() {
+    let text = SITE_CSV.replace("0,0,0,52,1", "0,0,0,52,0");
+    let e = err_with("site.csv", &text);
+    assert!(matches!(e, DatasetError::Reference { .. }), "{e}");
+    assert_at(&e, "site.csv", Some(1), Some(5), Some("reference"));
+    let e = err_with("site.csv", "station,e_m,n_m,u_m,reference\n");
+    assert!(matches!(e, DatasetError::Reference { .. }), "{e}");
+}
+
+#[test]
+fn site_with_several_references() {
+    let text = replace_line(SITE_CSV, 4, "2,-12000,17000,61,1");
+    let e = err_with("site.csv", &text);
+    assert!(matches!(e, DatasetError::Reference { .. }), "{e}");
+    assert_at(&e, "site.csv", Some(4), Some(5), Some("reference"));
+    assert!(e.to_string().contains("station 0 (line 2)"), "{e}");
+    let e = err_with("site.csv", &replace_line(SITE_CSV, 3, "1,8000,6000,47,yes"));
+    assert_at(&e, "site.csv", Some(3), Some(5), Some("reference"));
+}
+
+#[test]
+fn both_site_files_are_ambiguous() {
+    let s = Scratch::new();
+    write_base(&s.0, "", None);
+    std::fs::write(
+        s.0.join("site_geodetic.csv"),
+        "station,lat_deg,lon_deg,h_m,reference\n",
+    )
+    .expect("write");
+    let e = read_dataset(&s.0).expect_err("both site files");
+    assert_at(&e, "site_geodetic.csv", None, None, None);
+}
+
+#[test]
+fn geodetic_site_is_converted_about_the_reference() {
+    let geo = "station,lat_deg,lon_deg,h_m,reference
+0,31.0,121.0,10,0
+1,31.009,121.0,10,1
+2,31.0,121.01,110,0
+";
+    let s = Scratch::new();
+    write_base(&s.0, "site.csv", None);
+    std::fs::write(s.0.join("site_geodetic.csv"), geo).expect("write");
+    let ds = read_dataset(&s.0).expect("geodetic site");
+    assert_eq!(ds.site.reference, 1);
+    assert_eq!(ds.site.geodetic_origin, Some([31.009, 121.0, 10.0]));
+    assert_eq!(ds.site.stations[1].enu, [0.0, 0.0, 0.0]);
+    let expect0 = geodetic::geodetic_to_enu([31.0, 121.0, 10.0], [31.009, 121.0, 10.0]);
+    assert_eq!(ds.site.stations[0].enu, expect0);
+    // 0.009 deg of latitude south is about 997.6 m (M = 6.3515e6 m at 31 deg).
+    assert!(
+        (expect0[1] + 997.6).abs() < 0.5 && expect0[0].abs() < 1e-6,
+        "{expect0:?}"
+    );
+    // Write it back (as site_geodetic.csv) and read it again.
+    let out = Scratch::new();
+    write_dataset(&ds, &out.0).expect("write");
+    assert!(out.0.join("site_geodetic.csv").exists() && !out.0.join("site.csv").exists());
+    let back = read_dataset(&out.0).expect("read back");
+    assert_eq!(back.site.geodetic_origin, ds.site.geodetic_origin);
+    for (a, b) in back.site.stations.iter().zip(&ds.site.stations) {
+        assert_eq!(a.id, b.id);
+        for i in 0..3 {
+            assert!((a.enu[i] - b.enu[i]).abs() < 1e-6, "{a:?} vs {b:?}");
+        }
+    }
+    assert_eq!(back.ub, ds.ub);
+    // Bad latitude.
+    let bad = replace_line(geo, 3, "1,91,121.0,10,1");
+    std::fs::write(s.0.join("site_geodetic.csv"), bad).expect("write");
+    let e = read_dataset(&s.0).expect_err("latitude");
+    assert_at(&e, "site_geodetic.csv", Some(3), Some(2), Some("lat_deg"));
+}
+
+// ---------------------------------------------------------------- init.csv
+
+#[test]
+fn init_needs_every_uav() {
+    let e = err_with("init.csv", &replace_line(INIT_CSV, 3, ""));
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_at(&e, "init.csv", None, None, Some("uav"));
+    assert!(e.to_string().contains("none for uav 0"), "{e}");
+}
+
+// ---------------------------------------------------------------- dataset.toml
+
+fn toml_with(from: &str, to: &str) -> DatasetError {
+    assert!(TOML.contains(from));
+    err_with("dataset.toml", &TOML.replacen(from, to, 1))
+}
+
+#[test]
+fn unknown_format_version() {
+    let e = toml_with("format_version = 1", "format_version = 2");
+    assert!(matches!(e, DatasetError::FormatVersion { .. }), "{e}");
+    assert_at(
+        &e,
+        "dataset.toml",
+        Some(1),
+        Some(18),
+        Some("format_version"),
+    );
+    assert_eq!(
+        e.to_string(),
+        "dataset.toml:1:18 (format_version): expected format_version 1, found 2"
+    );
+    // Reported even when the rest is of another layout.
+    let e = err_with("dataset.toml", "format_version = \"2.0\"\nstations = 6\n");
+    assert!(matches!(e, DatasetError::FormatVersion { .. }), "{e}");
+    let e = toml_with("format_version = 1\n", "");
+    assert!(matches!(e, DatasetError::Toml { .. }), "{e}");
+    assert!(e.to_string().contains("format_version"), "{e}");
+}
+
+#[test]
+fn toml_syntax_and_keys() {
+    let e = toml_with("uavs = 2", "uavs = = 2");
+    assert!(matches!(e, DatasetError::Toml { .. }), "{e}");
+    assert_eq!(e.location().and_then(|l| l.line), Some(4), "{e}");
+    let e = toml_with("uavs = 2", "uavs = 2\nuav_count = 2");
+    assert!(matches!(e, DatasetError::Toml { .. }), "{e}");
+    assert_eq!(e.location().and_then(|l| l.line), Some(5), "{e}");
+    let e = toml_with("name = \"tiny\"\n", "");
+    assert!(e.to_string().contains("name"), "{e}");
+    let e = toml_with("rate_hz = 10.0", "rate_hz = \"10\"");
+    assert_eq!(e.location().and_then(|l| l.line), Some(3), "{e}");
+}
+
+#[test]
+fn meta_values() {
+    let e = toml_with("uavs = 2", "uavs = 0");
+    assert_at(&e, "dataset.toml", Some(4), Some(8), Some("uavs"));
+    let e = toml_with("uavs = 2", "uavs = -1");
+    assert_at(&e, "dataset.toml", Some(4), Some(8), Some("uavs"));
+    let e = toml_with("uavs = 2", "uavs = 1000000000000000000");
+    assert_at(&e, "dataset.toml", Some(4), Some(8), Some("uavs"));
+    let e = toml_with("rate_hz = 10.0", "rate_hz = -10.0");
+    assert_at(&e, "dataset.toml", Some(3), Some(11), Some("rate_hz"));
+    let e = toml_with("rate_hz = 10.0", "rate_hz = nan");
+    assert_at(&e, "dataset.toml", Some(3), Some(11), Some("rate_hz"));
+    // An integer rate is a number too.
+    let ds = read_with(
+        "dataset.toml",
+        Some(&TOML.replace("rate_hz = 10.0", "rate_hz = 10")),
+    )
+    .expect("int rate");
+    assert_eq!(ds.meta.rate_hz, 10.0);
+    // The frame is optional (empty when absent).
+    let ds = read_with(
+        "dataset.toml",
+        Some(&TOML.replace("frame = ", "# frame = ")),
+    )
+    .expect("no frame");
+    assert_eq!(ds.meta.frame, "");
+}
+
+#[test]
+fn period_rules() {
+    let e = toml_with("uav = 1", "uav = 2");
+    assert!(matches!(e, DatasetError::UnknownUav { id: 2, .. }), "{e}");
+    assert_at(&e, "dataset.toml", Some(9), Some(7), Some("period[0].uav"));
+    let e = toml_with("epochs = [[1, 2]]", "epochs = [[2, 2]]");
+    assert_at(
+        &e,
+        "dataset.toml",
+        Some(10),
+        Some(10),
+        Some("period[0].epochs"),
+    );
+    let e = toml_with("epochs = [[1, 2]]", "epochs = [[-1, 2]]");
+    assert_at(
+        &e,
+        "dataset.toml",
+        Some(10),
+        Some(10),
+        Some("period[0].epochs"),
+    );
+    let e = toml_with("name = \"all\"", "name = \"uu-fault\"\nuav = 1");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_eq!(
+        e.location().and_then(|l| l.name.clone()).as_deref(),
+        Some("period[1]")
+    );
+    let e = toml_with("uav = 1", "uavs = 1");
+    assert!(matches!(e, DatasetError::Toml { .. }), "{e}");
+}
+
+// ---------------------------------------------------------------- files
+
+#[test]
+fn missing_required_files() {
+    for file in ["dataset.toml", "site.csv", "ub.csv"] {
+        let e = read_with(file, None).expect_err(file);
+        match &e {
+            DatasetError::MissingFile { file: f, .. } => assert_eq!(f, file),
+            other => panic!("expected MissingFile, got {other}"),
+        }
+        assert!(
+            e.to_string()
+                .starts_with(&format!("{file}: required file is missing")),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn non_utf8_is_rejected_with_its_line() {
+    let s = Scratch::new();
+    write_base(&s.0, "", None);
+    let mut bytes = UB_CSV.as_bytes().to_vec();
+    bytes.extend_from_slice(b"2,0.2,0,0,\xff\n");
+    std::fs::write(s.0.join("ub.csv"), bytes).expect("write");
+    let e = read_dataset(&s.0).expect_err("utf8");
+    assert_at(&e, "ub.csv", Some(9), None, None);
+}
+
+// ---------------------------------------------------------------- validate and write
+
+#[test]
+fn validate_in_memory() {
+    let base = read_with("", None).expect("base");
+    let mut ds = base.clone();
+    ds.ub.swap(0, 1);
+    let e = ds.validate().expect_err("unsorted");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(3), None, None);
+
+    let mut ds = base.clone();
+    ds.ub[2].range_m = f64::NAN;
+    assert_at(
+        &ds.validate().expect_err("nan"),
+        "ub.csv",
+        Some(4),
+        Some(5),
+        Some("range_m"),
+    );
+
+    let mut ds = base.clone();
+    ds.uu[1].peer = 5;
+    assert_at(
+        &ds.validate().expect_err("peer"),
+        "uu.csv",
+        Some(3),
+        Some(4),
+        Some("peer"),
+    );
+
+    let mut ds = base.clone();
+    ds.ub[1].station = 9;
+    assert_at(
+        &ds.validate().expect_err("station"),
+        "ub.csv",
+        Some(3),
+        Some(4),
+        Some("station"),
+    );
+
+    let mut ds = base.clone();
+    ds.ub.push(ds.ub[4]);
+    let e = ds.validate().expect_err("duplicate");
+    assert!(
+        matches!(e, DatasetError::Duplicate { first_line: 6, .. }),
+        "{e}"
+    );
+
+    let mut ds = base.clone();
+    ds.site.stations.swap(0, 1);
+    assert_at(
+        &ds.validate().expect_err("site order"),
+        "site.csv",
+        Some(3),
+        Some(1),
+        Some("station"),
+    );
+
+    let mut ds = base.clone();
+    ds.site.reference = 7;
+    assert!(matches!(ds.validate(), Err(DatasetError::Reference { .. })));
+
+    let mut ds = base.clone();
+    ds.init.as_mut().expect("init").pop();
+    assert_at(
+        &ds.validate().expect_err("init"),
+        "init.csv",
+        None,
+        None,
+        None,
+    );
+
+    let mut ds = base.clone();
+    ds.meta.format_version = 3;
+    assert!(matches!(
+        ds.validate(),
+        Err(DatasetError::FormatVersion { .. })
+    ));
+
+    let mut ds = base.clone();
+    ds.truth.as_mut().expect("truth")[2].t_s = 0.2;
+    assert_at(
+        &ds.validate().expect_err("time"),
+        "truth.csv",
+        Some(4),
+        Some(2),
+        Some("t_s"),
+    );
+
+    let mut ds = base;
+    ds.site.geodetic_origin = Some([10.0, 20.0, 0.0]);
+    ds.site.stations[0].enu = [1.0, 0.0, 0.0];
+    assert!(matches!(ds.validate(), Err(DatasetError::Invalid { .. })));
+}
+
+#[test]
+fn writer_refuses_invalid_and_writes_the_layout() {
+    let base = read_with("", None).expect("base");
+    let s = Scratch::new();
+    let mut bad = base.clone();
+    bad.ub[0].range_m = -1.0;
+    assert!(write_dataset(&bad, &s.0.join("x")).is_err());
+    assert!(
+        !s.0.join("x").exists(),
+        "nothing written for an invalid dataset"
+    );
+
+    let dir = s.0.join("nested").join("out");
+    write_dataset(&base, &dir).expect("write");
+    let ub = std::fs::read_to_string(dir.join("ub.csv")).expect("ub");
+    assert_eq!(
+        ub,
+        "epoch,t_s,uav,station,range_m\n0,0,0,0,4500.5\n0,0,0,2,7000\n0,0,1,1,6000.25\n1,0.1,0,0,4501\n1,0.1,1,0,4502\n"
+    );
+    let site = std::fs::read_to_string(dir.join("site.csv")).expect("site");
+    assert_eq!(site, SITE_CSV);
+    let toml_text = std::fs::read_to_string(dir.join("dataset.toml")).expect("toml");
+    assert!(
+        toml_text.starts_with("format_version = 1\nname = \"tiny\"\nrate_hz = 10.0\nuavs = 2\n"),
+        "{toml_text}"
+    );
+    assert!(
+        toml_text.contains("[[period]]\nname = \"uu-fault\"\nuav = 1\nepochs = [[1, 2]]\n"),
+        "{toml_text}"
+    );
+    assert_eq!(read_dataset(&dir).expect("read back"), base);
+
+    // Stale optional files are removed.
+    let mut less = base;
+    less.truth = None;
+    less.init = None;
+    less.uu.clear();
+    write_dataset(&less, &dir).expect("write");
+    assert!(
+        !dir.join("truth.csv").exists()
+            && !dir.join("init.csv").exists()
+            && !dir.join("uu.csv").exists()
+    );
+    assert_eq!(read_dataset(&dir).expect("read back"), less);
+}
+
+#[test]
+fn tiny_fixture_reads() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/tiny");
+    let ds = read_dataset(&dir).expect("fixtures/tiny");
+    assert_eq!(ds.meta.uavs, 2);
+    assert_eq!(ds.site.stations.len(), 6);
+    assert!(ds.truth.is_some() && ds.init.is_none());
+    let fix = least_squares_init(&ds).expect("least-squares start");
+    let truth = ds.truth.as_ref().expect("truth");
+    for (uav, k) in fix.states.iter().enumerate() {
+        let t = truth
+            .iter()
+            .find(|r| r.epoch == fix.epoch && r.uav == uav)
+            .expect("truth at the start epoch");
+        for i in 0..3 {
+            assert!(
+                (k.pos[i] - t.state.pos[i]).abs() < 0.01,
+                "uav {uav}: {k:?} vs {t:?}"
+            );
+            assert!(
+                (k.vel[i] - t.state.vel[i]).abs() < 0.01,
+                "uav {uav}: {k:?} vs {t:?}"
+            );
+        }
+    }
+}
+
+// ---------------------------------------------------------------- round trip
+
+/// A finite `f64` of a kind chosen at random: ordinary, integral, tiny,
+/// subnormal, huge, or any finite bit pattern.
+fn any_finite(rng: &mut impl Rng) -> f64 {
+    match rng.random_range(0..6) {
+        0 => rng.random_range(-1e5..1e5),
+        1 => f64::from(rng.random_range(-1000..1000)),
+        2 => rng.random_range(-1.0..1.0) * 1e-12,
+        3 => f64::from_bits(rng.random_range(1..1u64 << 52)),
+        4 => rng.random_range(-1.0..1.0) * 1e300,
+        _ => loop {
+            let x = f64::from_bits(rng.random());
+            if x.is_finite() {
+                break x;
+            }
+        },
+    }
+}
+
+fn positive(rng: &mut impl Rng) -> f64 {
+    loop {
+        let x = any_finite(rng).abs();
+        if x > 0.0 {
+            break x;
+        }
+    }
+}
+
+fn any_text(rng: &mut impl Rng) -> String {
+    const PIECES: [&str; 10] = [
+        "a",
+        "exp1-faults",
+        " ",
+        "\"",
+        "\\",
+        "\n",
+        "é",
+        "'",
+        "\t",
+        "#",
+    ];
+    (0..rng.random_range(0..8))
+        .map(|_| PIECES[rng.random_range(0..PIECES.len())])
+        .collect()
+}
+
+/// A random valid dataset.
+fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flags: u8) -> Dataset {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut ids: Vec<usize> = (0..20).collect();
+    for i in 0..ids.len() {
+        let j = rng.random_range(i..ids.len());
+        ids.swap(i, j);
+    }
+    let mut ids = ids[..n_stations].to_vec();
+    ids.sort_unstable();
+    let stations: Vec<Station> = ids
+        .iter()
+        .map(|&id| Station {
+            id,
+            enu: [
+                any_finite(&mut rng),
+                any_finite(&mut rng),
+                any_finite(&mut rng),
+            ],
+        })
+        .collect();
+    let reference = ids[rng.random_range(0..ids.len())];
+
+    let mut epoch = 0u32;
+    let mut t = any_finite(&mut rng).clamp(-1e6, 1e6);
+    let (mut ub, mut uu, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..epochs {
+        if k > 0 {
+            epoch += rng.random_range(1..5);
+            t += rng.random_range(0.001..10.0);
+        }
+        for uav in 0..uavs {
+            for &station in &ids {
+                if rng.random_bool(0.7) {
+                    ub.push(UbRow {
+                        epoch,
+                        t_s: t,
+                        uav,
+                        station,
+                        range_m: positive(&mut rng),
+                    });
+                }
+            }
+            for peer in 0..uavs {
+                if peer != uav && rng.random_bool(0.6) {
+                    uu.push(UuRow {
+                        epoch,
+                        t_s: t,
+                        uav,
+                        peer,
+                        range_m: positive(&mut rng),
+                    });
+                }
+            }
+            if rng.random_bool(0.8) {
+                truth.push(TruthRow {
+                    epoch,
+                    t_s: t,
+                    uav,
+                    state: random_kinematic(&mut rng),
+                });
+            }
+        }
+    }
+    let periods = (0..rng.random_range(0..4))
+        .map(|i| Period {
+            name: format!("{}{i}", any_text(&mut rng)),
+            uav: if rng.random_bool(0.5) {
+                Some(rng.random_range(0..uavs))
+            } else {
+                None
+            },
+            epochs: (0..rng.random_range(0..3))
+                .map(|_| {
+                    let a = rng.random_range(0..u32::MAX - 1);
+                    [a, rng.random_range(a + 1..=u32::MAX)]
+                })
+                .collect(),
+        })
+        .collect();
+    Dataset {
+        meta: Meta {
+            format_version: 1,
+            name: any_text(&mut rng),
+            rate_hz: positive(&mut rng),
+            uavs,
+            frame: any_text(&mut rng),
+            periods,
+        },
+        site: Site {
+            stations,
+            reference,
+            geodetic_origin: None,
+        },
+        ub,
+        uu: if flags & 1 != 0 { uu } else { Vec::new() },
+        init: (flags & 2 != 0).then(|| (0..uavs).map(|_| random_kinematic(&mut rng)).collect()),
+        truth: (flags & 4 != 0).then_some(truth),
+    }
+}
+
+fn random_kinematic(rng: &mut impl Rng) -> Kinematic {
+    Kinematic {
+        pos: [any_finite(rng), any_finite(rng), any_finite(rng)],
+        vel: [any_finite(rng), any_finite(rng), any_finite(rng)],
+    }
+}
+
+/// Compares bit patterns too (so that -0.0 and 0.0 would differ).
+fn same_bits(a: &Dataset, b: &Dataset) -> bool {
+    let f = |d: &Dataset| -> Vec<u64> {
+        let mut v = vec![d.meta.rate_hz.to_bits()];
+        v.extend(d.site.stations.iter().flat_map(|s| s.enu.map(f64::to_bits)));
+        v.extend(
+            d.ub.iter()
+                .flat_map(|r| [r.t_s.to_bits(), r.range_m.to_bits()]),
+        );
+        v.extend(
+            d.uu.iter()
+                .flat_map(|r| [r.t_s.to_bits(), r.range_m.to_bits()]),
+        );
+        v
+    };
+    f(a) == f(b)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn write_then_read_gives_the_same_dataset(
+        seed in any::<u64>(),
+        uavs in 1usize..=4,
+        stations in 2usize..=8,
+        epochs in 0usize..8,
+        flags in 0u8..8,
+    ) {
+        let ds = random_dataset(seed, uavs, stations, epochs, flags);
+        prop_assert!(ds.validate().is_ok(), "{:?}", ds.validate());
+        let s = Scratch::new();
+        write_dataset(&ds, &s.0).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        if std::env::var_os("DGCC_SHOW_ROUNDTRIP").is_some() {
+            eprintln!("{}", std::fs::read_to_string(s.0.join("dataset.toml")).unwrap_or_default());
+            eprintln!("{}", std::fs::read_to_string(s.0.join("site.csv")).unwrap_or_default());
+        }
+        let back = read_dataset(&s.0).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        prop_assert_eq!(&back, &ds);
+        prop_assert!(same_bits(&back, &ds));
+        // Writing what was read gives the same bytes.
+        let s2 = Scratch::new();
+        write_dataset(&back, &s2.0).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        for file in ["dataset.toml", "site.csv", "ub.csv"] {
+            let a = std::fs::read(s.0.join(file)).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let b = std::fs::read(s2.0.join(file)).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            prop_assert_eq!(a, b);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Mangled input never panics, and whatever loads validates.
+    #[test]
+    fn mangled_files_never_panic(
+        file in 0usize..6,
+        edits in prop::collection::vec((any::<prop::sample::Index>(), 0usize..16), 1..6),
+    ) {
+        const CHARS: [&str; 16] = [",", ".", "-", "0", "1", "9", "\n", "#", "e", "inf", " ", "", "=", "[", "\"", "7e9"];
+        let (name, base) = FILES[file];
+        let mut text = base.to_owned();
+        for (at, c) in edits {
+            let chars: Vec<char> = text.chars().collect();
+            let i = at.index(chars.len().max(1)).min(chars.len());
+            let mut s: String = chars[..i].iter().collect();
+            s.push_str(CHARS[c]);
+            s.extend(chars.get(i + 1..).unwrap_or(&[]));
+            text = s;
+        }
+        if let Ok(ds) = read_with(name, Some(&text)) {
+            prop_assert!(ds.validate().is_ok(), "{:?}", ds.validate());
+        }
+    }
+}

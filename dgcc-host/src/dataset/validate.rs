@@ -1,0 +1,539 @@
+//! The FORMATS.md rules, shared by the reader (locations in the file) and
+//! [`Dataset::validate`] (locations as [`write_dataset`](super::write_dataset)
+//! would write them).
+//!
+//! Time rule [choice]: within one file, every row of an epoch has the same
+//! `t_s` (bit-exact); across files (ub, uu, truth) the `t_s` of an epoch may
+//! differ by at most [`CROSS_FILE_TIME_TOL_S`] (different writers may round
+//! differently). Over all files, `t_s` strictly increases with the epoch.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+
+use super::error::{DatasetError, Location};
+use super::model::{Dataset, Kinematic, Meta, Site, TruthRow, UbRow, UuRow};
+
+/// Most UAVs a dataset may declare (a guard against absurd allocations; the
+/// filter's state has `6 * uavs` entries).
+pub const MAX_UAVS: usize = 4096;
+
+/// Largest difference, in seconds, between the `t_s` two files give one epoch.
+pub const CROSS_FILE_TIME_TOL_S: f64 = 1e-6;
+
+pub(super) const SITE_CSV: &str = "site.csv";
+pub(super) const SITE_GEODETIC_CSV: &str = "site_geodetic.csv";
+pub(super) const UB_CSV: &str = "ub.csv";
+pub(super) const UU_CSV: &str = "uu.csv";
+pub(super) const INIT_CSV: &str = "init.csv";
+pub(super) const TRUTH_CSV: &str = "truth.csv";
+pub(super) const DATASET_TOML: &str = "dataset.toml";
+
+pub(super) const SITE_COLS: &[&str] = &["station", "e_m", "n_m", "u_m", "reference"];
+pub(super) const SITE_GEODETIC_COLS: &[&str] =
+    &["station", "lat_deg", "lon_deg", "h_m", "reference"];
+pub(super) const UB_COLS: &[&str] = &["epoch", "t_s", "uav", "station", "range_m"];
+pub(super) const UU_COLS: &[&str] = &["epoch", "t_s", "uav", "peer", "range_m"];
+pub(super) const INIT_COLS: &[&str] = &["uav", "e_m", "n_m", "u_m", "ve_mps", "vn_mps", "vu_mps"];
+pub(super) const TRUTH_COLS: &[&str] = &[
+    "epoch", "t_s", "uav", "e_m", "n_m", "u_m", "ve_mps", "vn_mps", "vu_mps",
+];
+
+/// Locates the fields of one row: its file and line, and the file column of
+/// each documented column (`map[doc]` is the 0-based file index; `None`: the
+/// documented order).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct At<'a> {
+    pub file: &'static str,
+    pub line: usize,
+    pub names: &'static [&'static str],
+    pub map: Option<&'a [usize]>,
+}
+
+impl At<'_> {
+    /// The row as written by the writer: line `index + 2`, documented columns.
+    pub fn written(file: &'static str, index: usize, names: &'static [&'static str]) -> Self {
+        At {
+            file,
+            line: index + 2,
+            names,
+            map: None,
+        }
+    }
+
+    /// The location of documented column `doc`.
+    pub fn col(&self, doc: usize) -> Location {
+        let index = self.map.map_or(doc, |m| m[doc]) + 1;
+        Location::field(self.file, self.line, index, self.names[doc])
+    }
+
+    /// The location of the whole line.
+    pub fn line(&self) -> Location {
+        Location::line(self.file, self.line)
+    }
+}
+
+pub(super) fn value_error(loc: Location, expected: &str, found: impl ToString) -> DatasetError {
+    DatasetError::Value {
+        loc: Box::new(loc),
+        expected: expected.to_owned(),
+        found: found.to_string(),
+    }
+}
+
+pub(super) fn invalid(loc: Location, message: impl Into<String>) -> DatasetError {
+    DatasetError::Invalid {
+        loc: Box::new(loc),
+        message: message.into(),
+    }
+}
+
+/// A finite number in documented column `doc`.
+pub(super) fn check_finite(x: f64, at: &At, doc: usize) -> Result<(), DatasetError> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(value_error(at.col(doc), "a finite number", x))
+    }
+}
+
+/// A positive finite range in documented column `doc`.
+pub(super) fn check_range(x: f64, at: &At, doc: usize) -> Result<(), DatasetError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(value_error(at.col(doc), "a positive finite number", x))
+    }
+}
+
+/// A UAV id below `uavs`.
+pub(super) fn check_uav(id: usize, uavs: usize, at: &At, doc: usize) -> Result<(), DatasetError> {
+    if id < uavs {
+        Ok(())
+    } else {
+        Err(DatasetError::UnknownUav {
+            loc: at.col(doc).into(),
+            id,
+            uavs,
+        })
+    }
+}
+
+/// The station ids of a site, for look-ups and messages.
+#[derive(Debug)]
+pub(super) struct StationIds(pub BTreeSet<usize>);
+
+impl StationIds {
+    pub fn of(site: &Site) -> Self {
+        StationIds(site.stations.iter().map(|s| s.id).collect())
+    }
+
+    pub fn check(&self, id: usize, at: &At, doc: usize) -> Result<(), DatasetError> {
+        if self.0.contains(&id) {
+            return Ok(());
+        }
+        let known = self
+            .0
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join(", ");
+        Err(DatasetError::UnknownStation {
+            loc: at.col(doc).into(),
+            id,
+            known,
+        })
+    }
+}
+
+/// The `t_s` of every epoch seen so far, over all files.
+#[derive(Debug, Default)]
+pub(super) struct Clock {
+    epochs: BTreeMap<u32, (f64, &'static str, usize)>,
+}
+
+impl Clock {
+    /// Checks `t_s` (documented column `doc`) of a row of `epoch`.
+    pub fn check(&mut self, epoch: u32, t_s: f64, at: &At, doc: usize) -> Result<(), DatasetError> {
+        check_finite(t_s, at, doc)?;
+        let time_error = |message: String| DatasetError::Time {
+            loc: at.col(doc).into(),
+            message,
+        };
+        if let Some(&(t0, file0, line0)) = self.epochs.get(&epoch) {
+            let same = if file0 == at.file {
+                t0 == t_s
+            } else {
+                (t0 - t_s).abs() <= CROSS_FILE_TIME_TOL_S
+            };
+            return if same {
+                Ok(())
+            } else {
+                Err(time_error(format!(
+                    "expected t_s {t0} for epoch {epoch} (as given at {file0}:{line0}), found {t_s}"
+                )))
+            };
+        }
+        if let Some((&e, &(t, f, l))) = self.epochs.range(..epoch).next_back()
+            && t_s <= t
+        {
+            return Err(time_error(format!(
+                "t_s must increase with the epoch: expected t_s > {t} (epoch {e} at {f}:{l}) for epoch {epoch}, found {t_s}"
+            )));
+        }
+        if let Some((&e, &(t, f, l))) = self.epochs.range(epoch.saturating_add(1)..).next()
+            && t_s >= t
+        {
+            return Err(time_error(format!(
+                "t_s must increase with the epoch: expected t_s < {t} (epoch {e} at {f}:{l}) for epoch {epoch}, found {t_s}"
+            )));
+        }
+        self.epochs.insert(epoch, (t_s, at.file, at.line));
+        Ok(())
+    }
+}
+
+/// What the second key of a row names (for duplicate messages).
+#[derive(Clone, Copy, Debug)]
+pub(super) enum KeyKind {
+    Station,
+    Peer,
+    /// Truth rows: one per UAV and epoch.
+    None,
+}
+
+/// Ascending epochs and one row per key and epoch, within one file.
+#[derive(Debug)]
+pub(super) struct Links {
+    kind: KeyKind,
+    epoch: Option<u32>,
+    seen: HashMap<(usize, usize), usize>,
+}
+
+impl Links {
+    pub fn new(kind: KeyKind) -> Self {
+        Links {
+            kind,
+            epoch: None,
+            seen: HashMap::new(),
+        }
+    }
+
+    /// `epoch_doc`: documented column of the epoch; `key_doc`: of the last key
+    /// column (where a duplicate is reported).
+    pub fn check(
+        &mut self,
+        epoch: u32,
+        key: (usize, usize),
+        at: &At,
+        epoch_doc: usize,
+        key_doc: usize,
+    ) -> Result<(), DatasetError> {
+        if let Some(previous) = self.epoch {
+            if epoch < previous {
+                return Err(DatasetError::EpochBackwards {
+                    loc: at.col(epoch_doc).into(),
+                    previous,
+                    found: epoch,
+                });
+            }
+            if epoch > previous {
+                self.seen.clear();
+            }
+        }
+        self.epoch = Some(epoch);
+        if let Some(&first_line) = self.seen.get(&key) {
+            let what = match self.kind {
+                KeyKind::Station => format!("epoch {epoch}, uav {}, station {}", key.0, key.1),
+                KeyKind::Peer => format!("epoch {epoch}, uav {}, peer {}", key.0, key.1),
+                KeyKind::None => format!("epoch {epoch}, uav {}", key.0),
+            };
+            return Err(DatasetError::Duplicate {
+                loc: at.col(key_doc).into(),
+                what,
+                first_line,
+            });
+        }
+        self.seen.insert(key, at.line);
+        Ok(())
+    }
+}
+
+/// The rules of one `ub.csv` row.
+pub(super) fn check_ub_row(
+    r: &UbRow,
+    at: &At,
+    uavs: usize,
+    stations: &StationIds,
+    clock: &mut Clock,
+    links: &mut Links,
+) -> Result<(), DatasetError> {
+    links.check(r.epoch, (r.uav, r.station), at, 0, 3)?;
+    clock.check(r.epoch, r.t_s, at, 1)?;
+    check_uav(r.uav, uavs, at, 2)?;
+    stations.check(r.station, at, 3)?;
+    check_range(r.range_m, at, 4)
+}
+
+/// The rules of one `uu.csv` row.
+pub(super) fn check_uu_row(
+    r: &UuRow,
+    at: &At,
+    uavs: usize,
+    clock: &mut Clock,
+    links: &mut Links,
+) -> Result<(), DatasetError> {
+    links.check(r.epoch, (r.uav, r.peer), at, 0, 3)?;
+    clock.check(r.epoch, r.t_s, at, 1)?;
+    check_uav(r.uav, uavs, at, 2)?;
+    check_uav(r.peer, uavs, at, 3)?;
+    if r.peer == r.uav {
+        return Err(value_error(
+            at.col(3),
+            &format!("a peer other than the row's uav {}", r.uav),
+            r.peer,
+        ));
+    }
+    check_range(r.range_m, at, 4)
+}
+
+/// The six finite numbers of a position and velocity, from documented column `first`.
+pub(super) fn check_kinematic(k: &Kinematic, at: &At, first: usize) -> Result<(), DatasetError> {
+    for (i, x) in k.pos.iter().chain(k.vel.iter()).enumerate() {
+        check_finite(*x, at, first + i)?;
+    }
+    Ok(())
+}
+
+/// The rules of one `truth.csv` row.
+pub(super) fn check_truth_row(
+    r: &TruthRow,
+    at: &At,
+    uavs: usize,
+    clock: &mut Clock,
+    links: &mut Links,
+) -> Result<(), DatasetError> {
+    links.check(r.epoch, (r.uav, 0), at, 0, 2)?;
+    clock.check(r.epoch, r.t_s, at, 1)?;
+    check_uav(r.uav, uavs, at, 2)?;
+    check_kinematic(&r.state, at, 3)
+}
+
+/// Which `dataset.toml` item a meta rule is about.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum MetaKey {
+    FormatVersion,
+    RateHz,
+    Uavs,
+    Period(usize),
+    PeriodUav(usize),
+    PeriodEpochs(usize),
+}
+
+impl MetaKey {
+    pub fn name(self) -> String {
+        match self {
+            MetaKey::FormatVersion => "format_version".into(),
+            MetaKey::RateHz => "rate_hz".into(),
+            MetaKey::Uavs => "uavs".into(),
+            MetaKey::Period(i) => format!("period[{i}]"),
+            MetaKey::PeriodUav(i) => format!("period[{i}].uav"),
+            MetaKey::PeriodEpochs(i) => format!("period[{i}].epochs"),
+        }
+    }
+}
+
+/// The rules of `dataset.toml`; `locate` maps an item to its location.
+pub(super) fn check_meta(
+    meta: &Meta,
+    locate: &dyn Fn(MetaKey) -> Location,
+) -> Result<(), DatasetError> {
+    if meta.format_version != 1 {
+        return Err(DatasetError::FormatVersion {
+            loc: locate(MetaKey::FormatVersion).into(),
+            found: meta.format_version.to_string(),
+        });
+    }
+    if !(meta.rate_hz.is_finite() && meta.rate_hz > 0.0) {
+        return Err(value_error(
+            locate(MetaKey::RateHz),
+            "a positive finite rate in Hz",
+            meta.rate_hz,
+        ));
+    }
+    if meta.uavs == 0 || meta.uavs > MAX_UAVS {
+        return Err(value_error(
+            locate(MetaKey::Uavs),
+            &format!("a number of UAVs in 1..={MAX_UAVS}"),
+            meta.uavs,
+        ));
+    }
+    let mut names: HashMap<(&str, Option<usize>), usize> = HashMap::new();
+    for (i, p) in meta.periods.iter().enumerate() {
+        if let Some(uav) = p.uav
+            && uav >= meta.uavs
+        {
+            return Err(DatasetError::UnknownUav {
+                loc: locate(MetaKey::PeriodUav(i)).into(),
+                id: uav,
+                uavs: meta.uavs,
+            });
+        }
+        for w in &p.epochs {
+            if w[0] >= w[1] {
+                return Err(value_error(
+                    locate(MetaKey::PeriodEpochs(i)),
+                    "non-empty half-open windows [start, end) with start < end",
+                    format!("[{}, {}]", w[0], w[1]),
+                ));
+            }
+        }
+        if let Some(first) = names.insert((p.name.as_str(), p.uav), i) {
+            return Err(invalid(
+                locate(MetaKey::Period(i)),
+                format!(
+                    "expected one period per name and uav, found \"{}\" for {} again (first as period[{first}])",
+                    p.name,
+                    p.uav.map_or("all UAVs".to_owned(), |u| format!("uav {u}")),
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The rules of an in-memory site.
+fn check_site(site: &Site) -> Result<(), DatasetError> {
+    let file = if site.geodetic_origin.is_some() {
+        SITE_GEODETIC_CSV
+    } else {
+        SITE_CSV
+    };
+    // In memory the stations are ENU in both cases.
+    let names = SITE_COLS;
+    for (i, s) in site.stations.iter().enumerate() {
+        let at = At::written(file, i, names);
+        if i > 0 && site.stations[i - 1].id >= s.id {
+            return Err(invalid(
+                at.col(0),
+                format!(
+                    "stations must be sorted by ascending, unique id: expected an id > {}, found {}",
+                    site.stations[i - 1].id,
+                    s.id
+                ),
+            ));
+        }
+        for (k, x) in s.enu.iter().enumerate() {
+            check_finite(*x, &at, 1 + k)?;
+        }
+    }
+    let Some(index) = site.stations.iter().position(|s| s.id == site.reference) else {
+        return Err(DatasetError::Reference {
+            loc: Location::field(file, 1, 5, "reference").into(),
+            message: format!(
+                "expected exactly one reference station, found reference id {} that is not in the site",
+                site.reference
+            ),
+        });
+    };
+    if let Some(origin) = site.geodetic_origin {
+        let loc = Location::named(file, "geodetic_origin");
+        if !origin.iter().all(|x| x.is_finite()) || origin[0].abs() > 90.0 {
+            return Err(value_error(
+                loc,
+                "a finite WGS-84 origin [lat_deg in [-90, 90], lon_deg, h_m]",
+                format!("{origin:?}"),
+            ));
+        }
+        let enu = site.stations[index].enu;
+        if enu.iter().any(|x| x.abs() > 1e-6) {
+            return Err(invalid(
+                loc,
+                format!(
+                    "with a geodetic origin the reference station is the ENU origin: expected (0, 0, 0), found {enu:?}"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Rows sorted strictly by key (equal keys are caught as duplicates before).
+fn check_sorted<K: PartialOrd + std::fmt::Debug>(
+    prev: Option<K>,
+    key: K,
+    at: &At,
+    what: &str,
+) -> Result<(), DatasetError> {
+    match prev {
+        Some(p) if p > key => Err(invalid(
+            at.line(),
+            format!("rows must be sorted by ({what}): found {key:?} after {p:?}"),
+        )),
+        _ => Ok(()),
+    }
+}
+
+impl Dataset {
+    /// Checks every FORMATS.md rule and every invariant stated in `model.rs`
+    /// (sorted rows, sorted site, `init` indexed by UAV id). Locations are
+    /// those [`write_dataset`](super::write_dataset) would write: row `i` of
+    /// `ub` is `ub.csv` line `i + 2`, columns in the documented order.
+    pub fn validate(&self) -> Result<(), DatasetError> {
+        check_meta(&self.meta, &|key| {
+            Location::named(DATASET_TOML, &key.name())
+        })?;
+        check_site(&self.site)?;
+        let uavs = self.meta.uavs;
+        let stations = StationIds::of(&self.site);
+        let mut clock = Clock::default();
+
+        let mut links = Links::new(KeyKind::Station);
+        for (i, r) in self.ub.iter().enumerate() {
+            let at = At::written(UB_CSV, i, UB_COLS);
+            check_ub_row(r, &at, uavs, &stations, &mut clock, &mut links)?;
+            let prev = i.checked_sub(1).map(|j| {
+                let p = &self.ub[j];
+                (p.epoch, p.uav, p.station)
+            });
+            check_sorted(
+                prev,
+                (r.epoch, r.uav, r.station),
+                &at,
+                "epoch, uav, station",
+            )?;
+        }
+
+        let mut links = Links::new(KeyKind::Peer);
+        for (i, r) in self.uu.iter().enumerate() {
+            let at = At::written(UU_CSV, i, UU_COLS);
+            check_uu_row(r, &at, uavs, &mut clock, &mut links)?;
+            let prev = i.checked_sub(1).map(|j| {
+                let p = &self.uu[j];
+                (p.epoch, p.uav, p.peer)
+            });
+            check_sorted(prev, (r.epoch, r.uav, r.peer), &at, "epoch, uav, peer")?;
+        }
+
+        if let Some(init) = &self.init {
+            if init.len() != uavs {
+                return Err(invalid(
+                    Location::file(INIT_CSV),
+                    format!("expected one row per UAV ({uavs}), found {}", init.len()),
+                ));
+            }
+            for (i, k) in init.iter().enumerate() {
+                check_kinematic(k, &At::written(INIT_CSV, i, INIT_COLS), 1)?;
+            }
+        }
+
+        if let Some(truth) = &self.truth {
+            let mut links = Links::new(KeyKind::None);
+            for (i, r) in truth.iter().enumerate() {
+                let at = At::written(TRUTH_CSV, i, TRUTH_COLS);
+                check_truth_row(r, &at, uavs, &mut clock, &mut links)?;
+                let prev = i.checked_sub(1).map(|j| (truth[j].epoch, truth[j].uav));
+                check_sorted(prev, (r.epoch, r.uav), &at, "epoch, uav")?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,162 @@
+//! Writing a dataset directory (FORMATS.md).
+//!
+//! Numbers are written with Rust's `{}` for `f64`, the shortest decimal that
+//! reads back to the same `f64` (never an exponent; `3` for 3.0), so
+//! write-then-read gives back the same values bit for bit. Columns are in the
+//! documented order. `dataset.toml` holds `format_version`, `name`, `rate_hz`,
+//! `uavs`, `frame` and one `[[period]]` table per period.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+
+use super::error::DatasetError;
+use super::geodetic::enu_to_geodetic;
+use super::model::{Dataset, Kinematic, Meta, Site};
+use super::validate::*;
+
+/// Writes `ds` into directory `dir` (created if needed), after
+/// [`Dataset::validate`].
+///
+/// Writes `dataset.toml`, `ub.csv`, and `site.csv` — or, when
+/// [`Site::geodetic_origin`] is set, `site_geodetic.csv` (the ENU stations
+/// converted back to WGS-84 about that origin; the reference row is the origin
+/// itself, so reading it back reproduces the ENU positions to about 1e-9 m).
+/// `uu.csv` is written when there are U-U rows, `init.csv` and `truth.csv`
+/// when present. Dataset files of this layout that `ds` does not have (e.g. a
+/// `truth.csv` left from an earlier dataset, or the other site file) are
+/// removed, so that the directory reads back as `ds`; other files are left
+/// alone.
+pub fn write_dataset(ds: &Dataset, dir: &Path) -> Result<(), DatasetError> {
+    ds.validate()?;
+    fs::create_dir_all(dir).map_err(|source| DatasetError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let put = |file: &str, text: String| {
+        let path = dir.join(file);
+        fs::write(&path, text).map_err(|source| DatasetError::Io { path, source })
+    };
+    let remove = |file: &str| {
+        let path = dir.join(file);
+        match fs::remove_file(&path) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(source) => Err(DatasetError::Io { path, source }),
+        }
+    };
+
+    put(DATASET_TOML, meta_toml(&ds.meta))?;
+    if ds.site.geodetic_origin.is_some() {
+        put(SITE_GEODETIC_CSV, site_csv(&ds.site))?;
+        remove(SITE_CSV)?;
+    } else {
+        put(SITE_CSV, site_csv(&ds.site))?;
+        remove(SITE_GEODETIC_CSV)?;
+    }
+
+    let mut t = header(UB_COLS);
+    for r in &ds.ub {
+        let _ = writeln!(
+            t,
+            "{},{},{},{},{}",
+            r.epoch, r.t_s, r.uav, r.station, r.range_m
+        );
+    }
+    put(UB_CSV, t)?;
+
+    if ds.uu.is_empty() {
+        remove(UU_CSV)?;
+    } else {
+        let mut t = header(UU_COLS);
+        for r in &ds.uu {
+            let _ = writeln!(
+                t,
+                "{},{},{},{},{}",
+                r.epoch, r.t_s, r.uav, r.peer, r.range_m
+            );
+        }
+        put(UU_CSV, t)?;
+    }
+
+    match &ds.init {
+        None => remove(INIT_CSV)?,
+        Some(init) => {
+            let mut t = header(INIT_COLS);
+            for (uav, k) in init.iter().enumerate() {
+                let _ = writeln!(t, "{uav},{}", kinematic(k));
+            }
+            put(INIT_CSV, t)?;
+        }
+    }
+
+    match &ds.truth {
+        None => remove(TRUTH_CSV)?,
+        Some(truth) => {
+            let mut t = header(TRUTH_COLS);
+            for r in truth {
+                let _ = writeln!(t, "{},{},{},{}", r.epoch, r.t_s, r.uav, kinematic(&r.state));
+            }
+            put(TRUTH_CSV, t)?;
+        }
+    }
+    Ok(())
+}
+
+fn header(cols: &[&str]) -> String {
+    let mut t = cols.join(",");
+    t.push('\n');
+    t
+}
+
+fn kinematic(k: &Kinematic) -> String {
+    format!(
+        "{},{},{},{},{},{}",
+        k.pos[0], k.pos[1], k.pos[2], k.vel[0], k.vel[1], k.vel[2]
+    )
+}
+
+fn site_csv(site: &Site) -> String {
+    let mut t = header(match site.geodetic_origin {
+        Some(_) => SITE_GEODETIC_COLS,
+        None => SITE_COLS,
+    });
+    for s in &site.stations {
+        let is_ref = u8::from(s.id == site.reference);
+        let c = match site.geodetic_origin {
+            None => s.enu,
+            Some(origin) if s.id == site.reference => origin,
+            Some(origin) => enu_to_geodetic(s.enu, origin),
+        };
+        let _ = writeln!(t, "{},{},{},{},{is_ref}", s.id, c[0], c[1], c[2]);
+    }
+    t
+}
+
+/// A TOML string or float literal.
+fn toml_value(v: toml::Value) -> String {
+    v.to_string()
+}
+
+fn meta_toml(meta: &Meta) -> String {
+    let mut t = String::new();
+    let _ = writeln!(t, "format_version = {}", meta.format_version);
+    let _ = writeln!(t, "name = {}", toml_value(meta.name.clone().into()));
+    let _ = writeln!(t, "rate_hz = {}", toml_value(meta.rate_hz.into()));
+    let _ = writeln!(t, "uavs = {}", meta.uavs);
+    let _ = writeln!(t, "frame = {}", toml_value(meta.frame.clone().into()));
+    for p in &meta.periods {
+        let _ = writeln!(t, "\n[[period]]");
+        let _ = writeln!(t, "name = {}", toml_value(p.name.clone().into()));
+        if let Some(uav) = p.uav {
+            let _ = writeln!(t, "uav = {uav}");
+        }
+        let windows: Vec<String> = p
+            .epochs
+            .iter()
+            .map(|w| format!("[{}, {}]", w[0], w[1]))
+            .collect();
+        let _ = writeln!(t, "epochs = [{}]", windows.join(", "));
+    }
+    t
+}
