@@ -1,1 +1,35 @@
-//! Simulation of the site, trajectories and observations (spec §9).
+//! Simulation of the paper's evaluation protocol (spec §9): the six-station
+//! site ([`site`]), the three fixed-wing routes ([`trajectory`]), the range
+//! observations of the scenarios with fault injection and Monte Carlo noise
+//! ([`observe`]), and the semi-physical replay with its Monte Carlo redraw of
+//! the U-U rows ([`replay`]).
+//!
+//! Every random draw is addressed by `(seed, run, stream, epoch, uav, link)`
+//! ([`rng`]), so a run is reproducible, independent of thread count, and run
+//! `k` of two scenarios shares the noise of the rows they have in common.
+
+pub mod observe;
+pub mod replay;
+pub mod rng;
+pub mod site;
+pub mod trajectory;
+
+/// Errors of the simulator's public API.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SimError {
+    /// The epoch count is 0 or above the generators' limit.
+    #[error("epoch count {0} is outside 1..={max}", max = trajectory::MAX_EPOCHS)]
+    BadEpochs(u32),
+    /// A station subset or site that cannot be used.
+    #[error("bad site: {0}")]
+    BadSite(String),
+    /// A configuration value out of its domain (named in the message).
+    #[error("bad simulator parameter: {0}")]
+    BadParameter(String),
+    /// An unknown scenario name.
+    #[error("unknown scenario {0:?} (expected exp1, exp2, exp3, exp4 or exp1-faults)")]
+    UnknownScenario(String),
+    /// A dataset row the redraw cannot regenerate.
+    #[error("cannot redraw: {0}")]
+    Redraw(String),
+}
