@@ -6,7 +6,8 @@
 //! inversion per neighbour.
 
 use crate::real::Real;
-use nalgebra::{Cholesky, SMatrix, SVector};
+use crate::kernels::{axpy, cholesky, cholesky_solve, col_of, inverse_from_cholesky, symmetrize};
+use nalgebra::{SMatrix, SVector};
 
 /// The fusion message `M^i = (i, k, x^i+, P^i+)` of spec §6, with `P`
 /// given as its inverse.
@@ -102,9 +103,11 @@ impl<T: Real, const N: usize> Message<T, N> {
             return None;
         }
         let trace_p = p.trace();
-        let chol = Cholesky::new(*p)?;
-        let mut info = chol.inverse();
-        crate::kernels::symmetrize(&mut info);
+        let mut l = *p;
+        if !cholesky(&mut l) {
+            return None;
+        }
+        let info = inverse_from_cholesky(&l);
         if !(trace_p > T::zero() && info.iter().all(|v| v.finite())) {
             return None;
         }
@@ -130,8 +133,9 @@ impl<T: Real, const N: usize> Message<T, N> {
             return Err(Rejection::NotPositiveDefinite);
         }
         // Symmetric by construction on the sender; a received matrix is
-        // judged on its lower triangle, as the factorisation reads it.
-        if Cholesky::new(self.info).is_none() {
+        // judged on its upper triangle, as the factorisation reads it.
+        let mut l = self.info;
+        if !cholesky(&mut l) {
             return Err(Rejection::NotPositiveDefinite);
         }
         Ok(())
@@ -167,20 +171,19 @@ pub(crate) fn fast_ci<'a, T: Real, const N: usize>(
     for o in others {
         let w = (T::one() / o.trace_p) / inv_sum;
         weights(o.sender as usize, w);
-        let d = o.x - own.x;
+        // y += w Y_j;  b += w Y_j (x_j - x_own), by contiguous columns.
+        axpy(y.as_mut_slice(), w, o.info.as_slice());
         for j in 0..N {
-            for i in 0..N {
-                let wy = o.info[(i, j)] * w;
-                y[(i, j)] += wy;
-                b[i] += wy * d[j];
-            }
+            let f = w * (o.x[j] - own.x[j]);
+            axpy(b.as_mut_slice(), f, col_of(&o.info, j));
         }
     }
-    crate::kernels::symmetrize(&mut y);
-    let chol = Cholesky::new(y)?;
-    let dx = chol.solve(&b);
-    let mut p = chol.inverse();
-    crate::kernels::symmetrize(&mut p);
+    symmetrize(&mut y);
+    if !cholesky(&mut y) {
+        return None;
+    }
+    let dx = cholesky_solve(&y, &b);
+    let p = inverse_from_cholesky(&y);
     let x = own.x + dx;
     if !(x.iter().all(|v| v.finite()) && p.iter().all(|v| v.finite())) {
         return None;

@@ -16,7 +16,8 @@ use crate::observation::Rows;
 use crate::real::Real;
 use nalgebra::{SMatrix, SVector};
 
-/// `X H^T` for any `N x N` matrix `X` (the first `rows.m` columns; the rest zero).
+/// `X H^T` for any `N x N` matrix `X` (the first `rows.m` columns; the rest
+/// zero): column `r` is `sum_k g_k (X[:, own + k] - X[:, peer + k])`.
 pub(crate) fn xht<T: Real, const N: usize, const M: usize>(
     x: &SMatrix<T, N, N>,
     rows: &Rows<T, M>,
@@ -25,20 +26,13 @@ pub(crate) fn xht<T: Real, const N: usize, const M: usize>(
     let own = 3 * rows.own;
     for r in 0..rows.m {
         let g = rows.g[r];
-        match rows.peer_block(r) {
-            Some(pb) => {
-                let pc = 3 * pb;
-                for a in 0..N {
-                    out[(a, r)] = g[0] * (x[(a, own)] - x[(a, pc)])
-                        + g[1] * (x[(a, own + 1)] - x[(a, pc + 1)])
-                        + g[2] * (x[(a, own + 2)] - x[(a, pc + 2)]);
-                }
-            }
-            None => {
-                for a in 0..N {
-                    out[(a, r)] =
-                        g[0] * x[(a, own)] + g[1] * x[(a, own + 1)] + g[2] * x[(a, own + 2)];
-                }
+        let col = col_mut(&mut out, r);
+        for kk in 0..3 {
+            axpy(col, g[kk], col_of(x, own + kk));
+        }
+        if let Some(pb) = rows.peer_block(r) {
+            for kk in 0..3 {
+                axpy(col, -g[kk], col_of(x, 3 * pb + kk));
             }
         }
     }
@@ -112,44 +106,37 @@ pub(crate) fn cholesky_m<T: Real, const M: usize>(a: &mut SMatrix<T, M, M>, m: u
     true
 }
 
-/// Solves `L L^T y = b` in place for the leading `m` entries of `b`,
-/// `L` a factor from [`cholesky_m`].
-pub(crate) fn chol_solve_m<T: Real, const M: usize>(
-    l: &SMatrix<T, M, M>,
-    b: &mut [T; M],
-    m: usize,
-) {
-    for i in 0..m {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[(i, k)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
-    }
-    for i in (0..m).rev() {
-        let mut s = b[i];
-        for k in (i + 1)..m {
-            s -= l[(k, i)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
-    }
-}
-
-/// The Kalman gain `K = P H^T S^-1` from `P H^T` and a Cholesky factor of `S`.
+/// The Kalman gain `K = P H^T S^-1` from `P H^T` and a Cholesky factor
+/// `L` of `S` ([`cholesky_m`]): `K L L^T = P H^T` solved as `Y L^T = P H^T`
+/// then `K L = Y`, column by column.
 pub(crate) fn gain<T: Real, const N: usize, const M: usize>(
     pht: &SMatrix<T, N, M>,
     l: &SMatrix<T, M, M>,
     m: usize,
 ) -> SMatrix<T, N, M> {
-    let mut k = SMatrix::<T, N, M>::zeros();
-    let mut row = [T::zero(); M];
-    for a in 0..N {
-        for c in 0..m {
-            row[c] = pht[(a, c)];
+    let mut k = *pht;
+    // Forward: Y[:, c] = (pht[:, c] - sum_{d<c} L[c, d] Y[:, d]) / L[c, c].
+    for c in 0..m {
+        for d in 0..c {
+            let f = -l[(c, d)];
+            let (left, right) = k.as_mut_slice().split_at_mut(c * N);
+            axpy(&mut right[..N], f, &left[d * N..(d + 1) * N]);
         }
-        chol_solve_m(l, &mut row, m);
-        for c in 0..m {
-            k[(a, c)] = row[c];
+        let inv = T::one() / l[(c, c)];
+        for v in col_mut(&mut k, c) {
+            *v *= inv;
+        }
+    }
+    // Back: K[:, c] = (Y[:, c] - sum_{d>c} L[d, c] K[:, d]) / L[c, c].
+    for c in (0..m).rev() {
+        for d in (c + 1)..m {
+            let f = -l[(d, c)];
+            let (left, right) = k.as_mut_slice().split_at_mut(d * N);
+            axpy(&mut left[c * N..(c + 1) * N], f, &right[..N]);
+        }
+        let inv = T::one() / l[(c, c)];
+        for v in col_mut(&mut k, c) {
+            *v *= inv;
         }
     }
     k
@@ -161,7 +148,8 @@ pub(crate) fn gain<T: Real, const N: usize, const M: usize>(
 /// with the sparse `X H^T`. `P` must be symmetric (`H P = (P H^T)^T`,
 /// `pht = P H^T`). Only the upper triangle of `P+` is evaluated and it is
 /// mirrored: the result is exactly symmetric (the spec's symmetrisation),
-/// at half the cost of forming both triangles.
+/// at half the cost of forming both triangles. Column operations on the
+/// column-major storage keep the inner loops contiguous.
 pub(crate) fn joseph<T: Real, const N: usize, const M: usize>(
     p: &SMatrix<T, N, N>,
     pht: &SMatrix<T, N, M>,
@@ -170,41 +158,157 @@ pub(crate) fn joseph<T: Real, const N: usize, const M: usize>(
     rows: &Rows<T, M>,
 ) -> SMatrix<T, N, N> {
     let m = rows.m;
+    // X[:, b] = P[:, b] - sum_c pht[b, c] K[:, c]
     let mut x = *p;
     for b in 0..N {
-        for a in 0..N {
-            let mut s = T::zero();
-            for c in 0..m {
-                s += k[(a, c)] * pht[(b, c)];
-            }
-            x[(a, b)] -= s;
-        }
-    }
-    // G = K R - X H^T.
-    let xh = xht(&x, rows);
-    let mut g = SMatrix::<T, N, M>::zeros();
-    for a in 0..N {
         for c in 0..m {
-            let mut s = -xh[(a, c)];
-            for d in 0..m {
-                s += k[(a, d)] * r[(d, c)];
-            }
-            g[(a, c)] = s;
+            axpy(col_mut(&mut x, b), -pht[(b, c)], col_of(k, c));
         }
     }
-    for b in 0..N {
-        for a in 0..=b {
-            let mut s = x[(a, b)];
-            for c in 0..m {
-                s += g[(a, c)] * k[(b, c)];
-            }
-            x[(a, b)] = s;
+    // G[:, c] = sum_d R[d, c] K[:, d] - (X H^T)[:, c]
+    let mut g = xht(&x, rows);
+    for c in 0..m {
+        let gc = col_mut(&mut g, c);
+        for v in gc.iter_mut() {
+            *v = -*v;
+        }
+        for d in 0..m {
+            axpy(gc, r[(d, c)], col_of(k, d));
         }
     }
+    // Upper triangle: P+[0..=b, b] = X[0..=b, b] + sum_c K[b, c] G[0..=b, c]
     for b in 0..N {
-        for a in (b + 1)..N {
-            x[(a, b)] = x[(b, a)];
+        for c in 0..m {
+            let s = k[(b, c)];
+            axpy(&mut col_mut(&mut x, b)[..=b], s, &col_of(&g, c)[..=b]);
         }
+    }
+    mirror_upper(&mut x);
+    x
+}
+
+/// Column `c` of a column-major matrix.
+#[inline(always)]
+pub(crate) fn col_of<T: Real, const R: usize, const C: usize>(a: &SMatrix<T, R, C>, c: usize) -> &[T] {
+    &a.as_slice()[c * R..(c + 1) * R]
+}
+
+/// Column `c` of a column-major matrix, mutable.
+#[inline(always)]
+pub(crate) fn col_mut<T: Real, const R: usize, const C: usize>(a: &mut SMatrix<T, R, C>, c: usize) -> &mut [T] {
+    &mut a.as_mut_slice()[c * R..(c + 1) * R]
+}
+
+/// `y += a x` over the common length.
+#[inline(always)]
+pub(crate) fn axpy<T: Real>(y: &mut [T], a: T, x: &[T]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * *xi;
+    }
+}
+
+/// Dot product over the common length, with four partial sums so that the
+/// loop vectorises (the summation order is fixed, hence reproducible).
+#[inline(always)]
+fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [T::zero(); 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += *x * *y;
+    }
+    s
+}
+
+/// Copies the upper triangle onto the lower one.
+pub(crate) fn mirror_upper<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) {
+    for b in 0..N {
+        for i in (b + 1)..N {
+            a[(i, b)] = a[(b, i)];
+        }
+    }
+}
+
+/// In-place upper Cholesky factor `U` (`A = U^T U`) of a symmetric `N x N`
+/// matrix, reading its upper triangle; the strict lower triangle is zeroed.
+/// `false` (and `a` garbage) if a pivot is not finite and positive, i.e.
+/// `A` is not positive definite to working precision or holds a NaN.
+/// Column-by-column (Cholesky-Crout): every inner loop is a dot product of
+/// two contiguous column prefixes of the column-major storage.
+pub(crate) fn cholesky<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) -> bool {
+    let s = a.as_mut_slice();
+    for j in 0..N {
+        let (before, rest) = s.split_at_mut(j * N);
+        let cj = &mut rest[..N];
+        for i in 0..j {
+            let ci = &before[i * N..i * N + N];
+            cj[i] = (cj[i] - dot(&ci[..i], &cj[..i])) / ci[i];
+        }
+        let d = cj[j] - dot(&cj[..j], &cj[..j]);
+        if !(d.finite() && d > T::zero()) {
+            return false;
+        }
+        cj[j] = d.sqrt();
+        for v in &mut cj[j + 1..] {
+            *v = T::zero();
+        }
+    }
+    true
+}
+
+/// `A^-1` from the factor `U` of [`cholesky`]: `V = U^-1` column by column
+/// (back substitution by contiguous column updates), then `A^-1 = V V^T`
+/// as a sum of outer products of `V`'s columns (upper triangle, mirrored).
+pub(crate) fn inverse_from_cholesky<T: Real, const N: usize>(u: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+    let us = u.as_slice();
+    let mut v = SMatrix::<T, N, N>::zeros();
+    {
+        let vs = v.as_mut_slice();
+        for j in 0..N {
+            let col = &mut vs[j * N..(j + 1) * N];
+            col[j] = T::one();
+            for k in (0..=j).rev() {
+                let x = col[k] / us[k * N + k];
+                col[k] = x;
+                axpy(&mut col[..k], -x, &us[k * N..k * N + k]);
+            }
+        }
+    }
+    let vs = v.as_slice();
+    let mut y = SMatrix::<T, N, N>::zeros();
+    {
+        let ys = y.as_mut_slice();
+        for k in 0..N {
+            let vk = &vs[k * N..k * N + k + 1];
+            for b in 0..=k {
+                axpy(&mut ys[b * N..b * N + b + 1], vk[b], &vk[..=b]);
+            }
+        }
+    }
+    mirror_upper(&mut y);
+    y
+}
+
+/// Solves `U^T U x = b` with the factor of [`cholesky`].
+pub(crate) fn cholesky_solve<T: Real, const N: usize>(u: &SMatrix<T, N, N>, b: &SVector<T, N>) -> SVector<T, N> {
+    let us = u.as_slice();
+    let mut x = *b;
+    let xs = x.as_mut_slice();
+    for j in 0..N {
+        xs[j] = (xs[j] - dot(&us[j * N..j * N + j], &xs[..j])) / us[j * N + j];
+    }
+    for j in (0..N).rev() {
+        let v = xs[j] / us[j * N + j];
+        xs[j] = v;
+        axpy(&mut xs[..j], -v, &us[j * N..j * N + j]);
     }
     x
 }
@@ -219,10 +323,4 @@ pub(crate) fn symmetrize<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) {
             a[(j, i)] = v;
         }
     }
-}
-
-/// Symmetric positive definite to working precision: every entry finite and
-/// a Cholesky factorisation succeeds (it reads the lower triangle).
-pub(crate) fn is_spd<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> bool {
-    a.iter().all(|v| v.finite()) && nalgebra::Cholesky::new(*a).is_some()
 }

@@ -40,7 +40,8 @@
 //! Layout, bottom up: [`kernels`](crate) (sparse H products, small Cholesky,
 //! Joseph form), `motion` (§2), [`observation`] (§3), `noise` (§4),
 //! [`update`] (§5, App. A-B), [`adaptive`] (§5.1), [`fusion`] (§6), and
-//! [`Node`] which drives them in the order of §6a.
+//! [`Node`] which drives them in the order of §6a; [`wire`] puts a fusion
+//! message on the wire (postcard, CRC-32, optional HMAC tag, COBS).
 
 mod config;
 mod error;
@@ -56,6 +57,7 @@ pub mod adaptive;
 pub mod fusion;
 pub mod observation;
 pub mod update;
+pub mod wire;
 
 pub use config::{Algorithm, LocalUpdate, MAX_ITERATIONS, NoiseModel, Params, Variant};
 pub use error::{ConfigError, Error};

@@ -100,7 +100,8 @@ pub enum FuseOutcome {
     Fused,
     /// S-EKF does not fuse.
     NotCooperative,
-    /// The fused information was not positive definite; the local posterior is kept.
+    /// The fused information (or the own term) was not positive definite or
+    /// not finite; the local posterior is kept.
     FusedNotPositiveDefinite,
 }
 
@@ -112,8 +113,6 @@ pub struct FuseReport<T, const L: usize> {
     pub outcome: FuseOutcome,
     /// CI weight per UAV (0 for a UAV whose message was not fused).
     pub weights: [T; L],
-    /// The own posterior failed its check: the prior took its place (spec §6).
-    pub own_fallback: bool,
     /// Messages not fused, by reason.
     pub rejected: Rejections,
 }
@@ -145,8 +144,11 @@ pub struct Node<T, const L: usize, const N: usize, const B: usize, const M: usiz
     site: Site<T, B>,
     x: SVector<T, N>,
     p: SMatrix<T, N, N>,
-    x_prior: SVector<T, N>,
-    p_prior: SMatrix<T, N, N>,
+    /// Upper Cholesky factor of `p` after [`Node::update`] (valid while
+    /// `phase == Updated && factor_ok`): the SPD check of the posterior and
+    /// the first half of the inversion the own message needs.
+    factor: SMatrix<T, N, N>,
+    factor_ok: bool,
     t_last: Option<T>,
     epoch: u32,
     phase: Phase,
@@ -224,8 +226,8 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             site,
             x,
             p,
-            x_prior: x,
-            p_prior: p,
+            factor: SMatrix::zeros(),
+            factor_ok: false,
             t_last: None,
             epoch: 0,
             phase: Phase::Fresh,
@@ -255,8 +257,6 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         };
         self.t_last = Some(t_s);
         self.epoch = epoch;
-        self.x_prior = self.x;
-        self.p_prior = self.p;
         self.phase = Phase::Predicted;
         Ok(report)
     }
@@ -304,6 +304,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             if self.variant.local == LocalUpdate::VariationalBayes {
                 self.vb.layout = None;
             }
+            self.refactor();
             return Ok(report);
         }
         let p = &self.params;
@@ -376,9 +377,12 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         report.uu = group(rows.uu_len(), sig_uu, steps.0);
         report.ub = group(rows.ub_len(), sig_ub, steps.1);
         // The posterior must be SPD (spec §6 checks it before fusion; S-EKF
-        // never fuses, and a skipped update keeps the valid prior).
+        // never fuses). A posterior that fails is discarded: the prior takes
+        // its place, which is the spec's fallback, reported as a skip.
         let result = result.and_then(|(post, it)| {
-            if crate::kernels::is_spd(&post.p) {
+            let mut l = post.p;
+            if crate::kernels::cholesky(&mut l) {
+                self.factor = l;
                 Ok((post, it))
             } else {
                 Err(SkipReason::PosteriorNotPositiveDefinite)
@@ -388,12 +392,14 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             Ok((post, iterations)) => {
                 self.x += post.dx;
                 self.p = post.p;
+                self.factor_ok = true;
                 report.outcome = UpdateOutcome::Updated;
                 report.iterations = iterations;
             }
             Err(reason) => {
                 alert!("uav {}: update skipped", self.id);
                 report.outcome = UpdateOutcome::Skipped(reason);
+                self.refactor();
             }
         }
         Ok(report)
@@ -413,16 +419,48 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         }
     }
 
-    /// This UAV's fusion message from its local posterior (spec §6).
-    /// `None` if the posterior is not positive definite; then send nothing
-    /// (the node's own fusion falls back to its prior). Must follow
-    /// [`Node::update`] (or come after [`Node::fuse`] of the same epoch,
-    /// which it then describes instead).
-    pub fn message(&self) -> Option<Message<T, N>> {
-        if !matches!(self.phase, Phase::Updated | Phase::Fused) {
+    /// Factorises the (unchanged) prior after a skipped update.
+    fn refactor(&mut self) {
+        self.factor = self.p;
+        self.factor_ok = crate::kernels::cholesky(&mut self.factor);
+    }
+
+    /// The own term of the fusion: `Y = P^-1` from the update's factor.
+    fn own_message(&self) -> Option<Message<T, N>> {
+        if !self.factor_ok {
             return None;
         }
-        Message::from_posterior(self.id as u8, self.epoch, &self.x, &self.p)
+        let info = crate::kernels::inverse_from_cholesky(&self.factor);
+        let trace_p = self.p.trace();
+        (info.iter().all(|v| v.finite()) && trace_p.finite()).then_some(Message {
+            sender: self.id as u8,
+            epoch: self.epoch,
+            x: self.x,
+            info,
+            trace_p,
+        })
+    }
+
+    /// The node's own message of this epoch, recognised by sender, epoch,
+    /// state and trace (bit for bit): it is not factorised again.
+    fn is_own(&self, msg: &Message<T, N>) -> bool {
+        msg.sender as usize == self.id
+            && msg.epoch == self.epoch
+            && msg.x == self.x
+            && msg.trace_p == self.p.trace()
+            && msg.info.iter().all(|v| v.finite())
+    }
+
+    /// This UAV's fusion message from its local posterior (spec §6), `Y =
+    /// P^-1` from the factor the update's SPD check left. `None` before
+    /// [`Node::update`] of the epoch, or if the inverse is not finite. After
+    /// [`Node::fuse`] it describes the fused state instead.
+    pub fn message(&self) -> Option<Message<T, N>> {
+        match self.phase {
+            Phase::Updated => self.own_message(),
+            Phase::Fused => Message::from_posterior(self.id as u8, self.epoch, &self.x, &self.p),
+            _ => None,
+        }
     }
 
     fn check(&self, msg: &Message<T, N>) -> Result<(), Rejection> {
@@ -435,16 +473,19 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         if msg.epoch > self.epoch {
             return Err(Rejection::Future);
         }
+        if msg.sender as usize == self.id {
+            // The node holds its own posterior: a message with its id that
+            // is not that posterior is a second copy of its own term.
+            return Err(Rejection::Duplicate);
+        }
         msg.check_content()
     }
 
     /// Fast CI over the messages of this epoch that arrived (spec §6), in
-    /// any order. Passing the node's own message (from [`Node::message`])
-    /// among them saves one inversion; without it the node forms it from its
-    /// posterior. Late, future, duplicate, unknown, non-finite and
-    /// non-positive-definite messages are counted and not fused. If the own
-    /// posterior is not positive definite, the prior takes its place and
-    /// the report says so. Must follow [`Node::update`].
+    /// any order. The own term is the node's own posterior: passing its own
+    /// message (from [`Node::message`]) among them saves one inversion.
+    /// Late, future, duplicate, unknown, non-finite and non-positive-definite
+    /// messages are counted and not fused. Must follow [`Node::update`].
     pub fn fuse(&mut self, messages: &[Message<T, N>]) -> Result<FuseReport<T, L>, Error> {
         if self.phase != Phase::Updated {
             return Err(Error::OutOfOrder);
@@ -452,15 +493,19 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         let mut report = FuseReport {
             outcome: FuseOutcome::NotCooperative,
             weights: [T::zero(); L],
-            own_fallback: false,
             rejected: Rejections::default(),
         };
+        self.phase = Phase::Fused;
         if !self.variant.cooperative {
-            self.phase = Phase::Fused;
             return Ok(report);
         }
+        let mut own_idx = None;
         let mut by_sender: [Option<usize>; L] = [None; L];
         for (idx, msg) in messages.iter().enumerate() {
+            if own_idx.is_none() && self.is_own(msg) {
+                own_idx = Some(idx);
+                continue;
+            }
             match self.check(msg) {
                 Err(r) => report.rejected.count(r),
                 Ok(()) => {
@@ -473,48 +518,21 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 }
             }
         }
-        // The own term: the own message if it was given and passed its
-        // check, else the own posterior, else (posterior not SPD) the prior.
         let computed;
-        let own: &Message<T, N> = match by_sender[self.id] {
+        let own: &Message<T, N> = match own_idx {
             Some(i) => &messages[i],
-            None => {
-                let from_posterior =
-                    Message::from_posterior(self.id as u8, self.epoch, &self.x, &self.p);
-                let m = match from_posterior {
-                    Some(m) => m,
-                    None => {
-                        report.own_fallback = true;
-                        match Message::from_posterior(
-                            self.id as u8,
-                            self.epoch,
-                            &self.x_prior,
-                            &self.p_prior,
-                        ) {
-                            Some(m) => m,
-                            None => {
-                                // Cannot happen for a prior that came from
-                                // predict; keep the prior rather than fuse
-                                // with nothing valid.
-                                self.x = self.x_prior;
-                                self.p = self.p_prior;
-                                self.phase = Phase::Fused;
-                                report.outcome = FuseOutcome::FusedNotPositiveDefinite;
-                                return Ok(report);
-                            }
-                        }
-                    }
-                };
-                computed = m;
-                &computed
-            }
+            None => match self.own_message() {
+                Some(m) => {
+                    computed = m;
+                    &computed
+                }
+                None => {
+                    report.outcome = FuseOutcome::FusedNotPositiveDefinite;
+                    return Ok(report);
+                }
+            },
         };
-        let id = self.id;
-        let others = by_sender
-            .iter()
-            .enumerate()
-            .filter(move |(j, _)| *j != id)
-            .filter_map(|(_, i)| i.map(|i| &messages[i]));
+        let others = by_sender.iter().filter_map(|i| i.map(|i| &messages[i]));
         match fast_ci(own, others, |j, w| {
             if let Some(slot) = report.weights.get_mut(j) {
                 *slot = w;
@@ -527,14 +545,9 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             }
             None => {
                 report.weights = [T::zero(); L];
-                if report.own_fallback {
-                    self.x = self.x_prior;
-                    self.p = self.p_prior;
-                }
                 report.outcome = FuseOutcome::FusedNotPositiveDefinite;
             }
         }
-        self.phase = Phase::Fused;
         Ok(report)
     }
 

@@ -117,7 +117,6 @@ fn fast_ci_of_two_known_covariances() {
     let other = Message::from_posterior(1, 3, &x2, &p2).unwrap();
     let rep = n.fuse(&[other, own]).unwrap();
     assert_eq!(rep.outcome, FuseOutcome::Fused);
-    assert!(!rep.own_fallback);
     assert!(close(rep.weights[0], 2.0 / 7.0, 1e-15) && close(rep.weights[1], 5.0 / 7.0, 1e-15));
     let (x, p) = (n.state(), n.covariance());
     for i in 0..6 {
@@ -188,34 +187,37 @@ fn a_missing_own_message_is_formed_from_the_posterior() {
         Message::from_posterior(1, 3, &x2, &(SMatrix::<f64, 12, 12>::identity() * 25.0)).unwrap();
     let mut with_own = n.clone();
     with_own.fuse(&[own, good]).unwrap();
-    let rep = n.fuse(&[good]).unwrap();
-    assert!(!rep.own_fallback);
+    assert_eq!(n.fuse(&[good]).unwrap().outcome, FuseOutcome::Fused);
     assert_eq!(n.state(), with_own.state());
     assert_eq!(n.covariance(), with_own.covariance());
 }
 
-/// `Phi P Phi^T + Q * gap/dt` formed densely for a random SPD P and a gap
-/// of three nominal epochs.
+/// `Phi P Phi^T + Q * gap/dt` formed densely, for the dense covariance two
+/// updates leave, and a gap of three nominal epochs.
 #[test]
 fn structured_prediction_equals_the_dense_formula() {
-    let site = Site::<f64, 2>::new(&[[0.0, 0.0, 0.0], [5000.0, 0.0, 0.0]], 0).unwrap();
-    let start = [Kinematic {
-        pos: [1.0, 2.0, 3.0],
-        vel: [4.0, 5.0, 6.0],
-    }; 2];
-    let mut n: Node<f64, 2, 12, 2, 2> =
-        Node::new(1, Algorithm::DEkf, Params::default(), site, &start).unwrap();
-    n.predict(0, 0.0).unwrap();
-    n.update(&[], &[]).unwrap();
-    // Replace the covariance with a dense SPD one through fusion with itself.
-    let a = SMatrix::<f64, 12, 12>::from_fn(|i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
-    let p0 = a * a.transpose() + SMatrix::identity() * 3.0;
-    let x0 = *n.state();
-    let m = Message::from_posterior(1, 0, &x0, &p0).unwrap();
-    n.fuse(&[m]).unwrap();
+    let site = Site::<f64, 2>::new(&[[0.0, 0.0, 0.0], [5000.0, 1000.0, 30.0]], 0).unwrap();
+    let start = [
+        Kinematic { pos: [1000.0, 2000.0, 4500.0], vel: [4.0, 5.0, 6.0] },
+        Kinematic { pos: [3000.0, -2000.0, 4400.0], vel: [-4.0, 5.0, 1.0] },
+    ];
+    let mut n: Node<f64, 2, 12, 2, 2> = Node::new(1, Algorithm::DEkf, Params::default(), site, &start).unwrap();
+    for k in 0..2u32 {
+        n.predict(k, 0.1 * k as f64).unwrap();
+        let rep = n
+            .update(
+                &[dgcc_core::UuRange { peer: 0, range_m: 4480.0 + k as f64 }],
+                &[UbRange { station: 0, range_m: 5000.0 }, UbRange { station: 1, range_m: 4600.0 }],
+            )
+            .unwrap();
+        assert_eq!(rep.outcome, UpdateOutcome::Updated);
+        n.fuse(&[]).unwrap();
+    }
     let p_before = *n.covariance();
-    assert!((p_before - p0).norm() < 1e-9 * p0.norm());
-    n.predict(3, 0.3).unwrap();
+    let x0 = *n.state();
+    // Dense: the update coupled positions, velocities and both UAVs.
+    assert!(p_before[(0, 3)].abs() > 1e-3 && p_before[(3, 9)].abs() > 1e-6);
+    n.predict(4, 0.4).unwrap();
     let mut phi = SMatrix::<f64, 12, 12>::identity();
     for i in 0..6 {
         phi[(i, 6 + i)] = 0.3;

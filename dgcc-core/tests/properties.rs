@@ -112,24 +112,20 @@ fn check_report<T: Real, const L: usize, const B: usize>(
         if !g.sigma_m.finite() || g.sigma_m <= T::zero() {
             return Err("sigma not finite and positive".into());
         }
-        if let Some(l) = g.lambda {
-            if !(l >= p.lambda_min && l <= p.lambda_max) {
-                return Err(format!("lambda {l:?} out of bounds"));
-            }
+        if let Some(l) = g.lambda
+            && !(l >= p.lambda_min && l <= p.lambda_max)
+        {
+            return Err(format!("lambda {l:?} out of bounds"));
         }
     }
     if rep.outcome == UpdateOutcome::Updated {
         match algo.variant().noise {
             NoiseModel::Grouped { .. } => {
-                if let Some(g) = rep.uu {
-                    if !floor_ok(&g, p.eta * p.s0_uu()) {
-                        return Err("U-U variance below its floor".into());
-                    }
+                if rep.uu.is_some_and(|g| !floor_ok(&g, p.eta * p.s0_uu())) {
+                    return Err("U-U variance below its floor".into());
                 }
-                if let Some(g) = rep.ub {
-                    if !floor_ok(&g, p.eta * p.s0_ub()) {
-                        return Err("U-B variance below its floor".into());
-                    }
+                if rep.ub.is_some_and(|g| !floor_ok(&g, p.eta * p.s0_ub())) {
+                    return Err("U-B variance below its floor".into());
                 }
             }
             NoiseModel::Unified { .. } => {
@@ -139,10 +135,8 @@ fn check_report<T: Real, const L: usize, const B: usize>(
                     .uu
                     .map(|g| g.sigma_m * g.sigma_m)
                     .or(rep.ub.map(|g| T::lit(2.0) * g.sigma_m * g.sigma_m));
-                if let Some(v) = var {
-                    if v < floor * T::lit(0.999_999) {
-                        return Err("unified variance below its floor".into());
-                    }
+                if var.is_some_and(|v| v < floor * T::lit(0.999_999)) {
+                    return Err("unified variance below its floor".into());
                 }
             }
             NoiseModel::Fixed => {}
