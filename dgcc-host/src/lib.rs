@@ -4,5 +4,6 @@
 //! The filter itself lives in `dgcc-core`; this crate only drives it.
 
 pub mod dataset;
+pub mod dispatch;
 pub mod sim;
 pub mod stats;
