@@ -1,16 +1,26 @@
 #!/usr/bin/env bash
 # CI for the firmware: install what is missing, build the icount plugin and
-# the firmware, run it under QEMU (twice: counts must be identical), check the
-# exit codes (also of the panic/HardFault self-tests), and print sizes.
+# the firmware, fly DGCC-AKF (L = 3) over the embedded slice under QEMU
+# (twice: output and counts must be identical), compare the estimates with
+# dgcc-core on the host (tests/tests/firmware.rs: bit-identical to host f32,
+# within 1 cm of host f64), run the `sweep` build (the other seven
+# algorithms, DGCC-AKF at L = 2 and 4; hashes checked against the host),
+# check the exit codes of the panic/HardFault self-tests, print sizes, and
+# run the M33 (an505) and M0 (thumbv6m; on an385, see README) builds.
 # Works from a fresh clone on Debian 12 as root (CI=true, no stdin).
 #
+# Outputs: target/fw-output.txt (stdout of the main run), target/fw-icount.txt
+# (its stderr: ICOUNT lines), target/fw-output-sweep.txt, target/fw-icount-sweep.txt.
 # Env: DGCC_QEMU_TIMEOUT (default 120 s per QEMU run),
-#      DGCC_FW_OTHER_TARGETS=0 to skip the M0 (microbit) and M33 (an505) runs.
+#      DGCC_FW_SWEEP=0 to skip the sweep build,
+#      DGCC_FW_HOST_TEST=0 to skip the host agreement test,
+#      DGCC_FW_OTHER_TARGETS=0 to skip the M0 and M33 builds.
 set -euo pipefail
 fw="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(dirname "$fw")"
 export DGCC_QEMU_TIMEOUT="${DGCC_QEMU_TIMEOUT:-120}"
 log() { printf '== dgcc-fw: %s\n' "$*"; }
+unset DGCC_FW_EPOCHS DGCC_FW_BOARD # profiling / board overrides: never in CI
 
 # --- tools -----------------------------------------------------------------
 missing=()
@@ -61,13 +71,17 @@ log "building the firmware (release)"
 cargo build --release -q </dev/null
 run m4-a 0
 run m4-b 0
-cat "$out/m4-a.out" | grep -v '^EST ' || true
+grep -vE '^(EST|EPC|REGION) ' "$out/m4-a.out" || true
 cat "$out/m4-a.err"
 grep -q '^ICOUNT ' "$out/m4-a.err" || { log "FAIL: no ICOUNT lines from the plugin"; exit 1; }
-[[ $(grep -c '^EST ' "$out/m4-a.out") -gt 0 ]] || { log "FAIL: no EST lines"; exit 1; }
+[[ $(grep -c '^EST ' "$out/m4-a.out") -eq 900 ]] || { log "FAIL: expected 900 EST lines"; exit 1; }
 cmp -s "$out/m4-a.out" "$out/m4-b.out" || { log "FAIL: firmware output differs between runs"; diff "$out/m4-a.out" "$out/m4-b.out" | head; exit 1; }
 cmp -s "$out/m4-a.err" "$out/m4-b.err" || { log "FAIL: instruction counts differ between runs"; diff "$out/m4-a.err" "$out/m4-b.err"; exit 1; }
-log "ok: two runs gave identical output and instruction counts"
+diff <(grep -E '^(COST|UAVEPOCH) ' "$out/m4-a.out"; grep '^ICOUNT' "$out/m4-a.err") \
+     <(grep -E '^(COST|UAVEPOCH) ' "$out/m4-b.out"; grep '^ICOUNT' "$out/m4-b.err") >/dev/null
+log "ok: two runs gave identical output and instruction counts (COST/UAVEPOCH/ICOUNT lines equal)"
+cp "$out/m4-a.out" target/fw-output.txt
+cp "$out/m4-a.err" target/fw-icount.txt
 # The plugin must count the calibration region exactly.
 read -r _ cal_id cal_n < <(grep '^CALIB ' "$out/m4-a.out")
 grep -q "^ICOUNT $cal_id 1 $cal_n $cal_n $cal_n\$" "$out/m4-a.err" \
@@ -79,22 +93,67 @@ arm-none-eabi-size "$elf"
 cargo build --profile release-s -q </dev/null
 arm-none-eabi-size target/thumbv7em-none-eabihf/release-s/dgcc-fw
 
+# --- sweep: the other algorithms and swarm sizes ----------------------------
+if [[ "${DGCC_FW_SWEEP:-1}" != 0 ]]; then
+    log "sweep build (8 algorithms at L = 3, DGCC-AKF at L = 2 and 4)"
+    run sweep 0 --features sweep
+    grep -E '^(UAVEPOCH|CHECK|RUNSTACK) ' "$out/sweep.out"
+    [[ "$(grep '^EST ' "$out/sweep.out" | md5sum)" == "$(grep '^EST ' "$out/m4-a.out" | md5sum)" ]] \
+        || { log "FAIL: the sweep's DGCC-AKF estimates differ from the main run's"; exit 1; }
+    cp "$out/sweep.out" target/fw-output-sweep.txt
+    cp "$out/sweep.err" target/fw-icount-sweep.txt
+    arm-none-eabi-size target/thumbv7em-none-eabihf/release/dgcc-fw
+fi
+
+# --- agreement with dgcc-core on the host ------------------------------------
+if [[ "${DGCC_FW_HOST_TEST:-1}" != 0 ]]; then
+    log "host agreement test (tests/tests/firmware.rs)"
+    (cd "$root" && DGCC_FW_OUTPUT="$fw/target/fw-output.txt" \
+        cargo test -q -p dgcc-tests --test firmware -- --nocapture </dev/null)
+    if [[ -f target/fw-output-sweep.txt && "${DGCC_FW_SWEEP:-1}" != 0 ]]; then
+        (cd "$root" && DGCC_FW_OUTPUT="$fw/target/fw-output-sweep.txt" \
+            cargo test -q -p dgcc-tests --test firmware -- --nocapture target_agrees </dev/null)
+    fi
+    log "ok: target estimates bit-identical to host f32, within 1 cm of host f64"
+fi
+
 # --- failure paths must exit non-zero ---------------------------------------
 run panic 101 --features selftest-panic
 grep -q '^PANIC ' "$out/panic.out" || { log "FAIL: no PANIC line"; exit 1; }
 run hardfault 3 --features selftest-fault
 grep -q '^FAULT ' "$out/hardfault.out" || { log "FAIL: no FAULT line"; exit 1; }
 
-# --- other cores: M0 on microbit, M33 on mps2-an505 --------------------------
+# --- other cores: M33 on mps2-an505, M0 (thumbv6m) -------------------------
+# The M0 build does not fit the microbit's 16 KiB of RAM (three L = 3 nodes,
+# messages and frames are ~22 KB, an epoch needs ~18 KB of stack more): it
+# is linked for the microbit only to report its size, and run on mps2-an385
+# (a Cortex-M3 with 4 MiB of RAM executing the same Thumb-1 code, so the
+# instruction counts are the M0's; no hint markers on thumbv6m: COST and
+# ICOUNT_TOTAL only).
 if [[ "${DGCC_FW_OTHER_TARGETS:-1}" != 0 ]]; then
     ref="$(grep '^EST ' "$out/m4-a.out" | md5sum)"
-    for t in thumbv6m-none-eabi thumbv8m.main-none-eabihf; do
-        run "$t" 0 --target "$t"
-        [[ "$(grep '^EST ' "$out/$t.out" | md5sum)" == "$ref" ]] \
-            || { log "FAIL: $t estimates differ from the M4F's"; exit 1; }
-        grep -E '^(COST|STACK|STATIC) ' "$out/$t.out"
-        arm-none-eabi-size "target/$t/release/dgcc-fw"
-    done
-    log "ok: M0 and M33 estimates are bit-identical to the M4F's"
+    t=thumbv8m.main-none-eabihf
+    run "$t" 0 --target "$t"
+    [[ "$(grep '^EST ' "$out/$t.out" | md5sum)" == "$ref" ]] \
+        || { log "FAIL: $t estimates differ from the M4F's"; exit 1; }
+    grep -E '^(UAVEPOCH|COST|STACK|RUNSTACK|STATIC) ' "$out/$t.out"
+    grep '^ICOUNT' "$out/$t.err" || true
+    arm-none-eabi-size "target/$t/release/dgcc-fw"
+    t=thumbv6m-none-eabi
+    log "$t: size as linked for the microbit (not run: RAM does not fit)"
+    DGCC_FW_BOARD=microbit cargo build --release -q --target "$t" </dev/null
+    arm-none-eabi-size "target/$t/release/dgcc-fw"
+    log "$t: run on mps2-an385 (Cortex-M3, same Thumb-1 code)"
+    DGCC_FW_BOARD=an385 cargo build --release -q --target "$t" </dev/null
+    rc=0
+    DGCC_ICOUNT=off ./qemu-run.sh --machine mps2-an385 --cpu cortex-m3 "target/$t/release/dgcc-fw" \
+        >"$out/$t.out" 2>"$out/$t.err" </dev/null || rc=$?
+    [[ $rc -eq 0 ]] && grep -qx 'DONE 0' "$out/$t.out" \
+        || { log "FAIL: $t on an385 exited $rc"; tail -n 20 "$out/$t.out" "$out/$t.err" >&2; exit 1; }
+    [[ "$(grep '^EST ' "$out/$t.out" | md5sum)" == "$ref" ]] \
+        || { log "FAIL: $t estimates differ from the M4F's"; exit 1; }
+    grep -E '^(UAVEPOCH|COST|STACK|RUNSTACK|STATIC) ' "$out/$t.out"
+    arm-none-eabi-size "target/$t/release/dgcc-fw"
+    log "ok: M33 and M0 estimates are bit-identical to the M4F's"
 fi
 log "all checks passed"

@@ -36,7 +36,11 @@ impl Rng {
 
 fn truth(u: usize, t: f64) -> [f64; 3] {
     let a = 0.015 * t + u as f64 * 0.7;
-    [-2000.0 + 6000.0 * a.cos() + 900.0 * u as f64, 1000.0 + 6000.0 * a.sin(), 4500.0 + 15.0 * u as f64]
+    [
+        -2000.0 + 6000.0 * a.cos() + 900.0 * u as f64,
+        1000.0 + 6000.0 * a.sin(),
+        4500.0 + 15.0 * u as f64,
+    ]
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -49,12 +53,18 @@ fn observe<T: Real>(i: usize, l: usize, t: f64, rng: &mut Rng) -> Obs<T> {
     let p = truth(i, t);
     let uu = (0..l)
         .filter(|&j| j != i)
-        .map(|j| UuRange { peer: j, range_m: T::lit(dist(p, truth(j, t)) + 1.5 * rng.normal()) })
+        .map(|j| UuRange {
+            peer: j,
+            range_m: T::lit(dist(p, truth(j, t)) + 1.5 * rng.normal()),
+        })
         .collect();
     let ub = SITE
         .iter()
         .enumerate()
-        .map(|(b, s)| UbRange { station: b, range_m: T::lit(dist(p, *s) + 2.0 * rng.normal()) })
+        .map(|(b, s)| UbRange {
+            station: b,
+            range_m: T::lit(dist(p, *s) + 2.0 * rng.normal()),
+        })
         .collect();
     (uu, ub)
 }
@@ -68,11 +78,15 @@ fn setup<T: Real, const L: usize, const N: usize, const M: usize>(
     let init: Vec<Kinematic<T>> = (0..L)
         .map(|u| {
             let (p0, p1) = (truth(u, 0.0), truth(u, 0.1));
-            Kinematic { pos: p0.map(|v| T::lit(v + 3.0)), vel: core::array::from_fn(|a| T::lit((p1[a] - p0[a]) * 10.0)) }
+            Kinematic {
+                pos: p0.map(|v| T::lit(v + 3.0)),
+                vel: core::array::from_fn(|a| T::lit((p1[a] - p0[a]) * 10.0)),
+            }
         })
         .collect();
-    let mut nodes: Vec<Node<T, L, N, 6, M>> =
-        (0..L).map(|i| Node::new(i, algo, Params::default(), site.clone(), &init).unwrap()).collect();
+    let mut nodes: Vec<Node<T, L, N, 6, M>> = (0..L)
+        .map(|i| Node::new(i, algo, Params::default(), site.clone(), &init).unwrap())
+        .collect();
     let mut rng = Rng(11);
     let steady = 40u32;
     for k in 0..=steady {
@@ -135,10 +149,18 @@ fn epoch<T: Real, const L: usize, const N: usize, const M: usize>(
     black_box(n.fuse(&inbox).unwrap());
 }
 
-fn bench_one<T: Real, const L: usize, const N: usize, const M: usize>(c: &mut Criterion, name: &str, algo: Algorithm) {
+fn bench_one<T: Real, const L: usize, const N: usize, const M: usize>(
+    c: &mut Criterion,
+    name: &str,
+    algo: Algorithm,
+) {
     let (node, obs, msgs, k) = setup::<T, L, N, M>(algo);
     c.bench_function(name, |b| {
-        b.iter_batched_ref(|| node.clone(), |n| epoch(n, &obs, &msgs, k), BatchSize::SmallInput)
+        b.iter_batched_ref(
+            || node.clone(),
+            |n| epoch(n, &obs, &msgs, k),
+            BatchSize::SmallInput,
+        )
     });
 }
 
@@ -146,7 +168,10 @@ fn algorithms(c: &mut Criterion) {
     for algo in Algorithm::ALL {
         if algo == Algorithm::SEkf {
             // S-EKF: one 6-state filter, U-B rows only, no fusion.
-            for (prec, f) in [("f64", s_ekf::<f64> as fn(&mut Criterion, &str)), ("f32", s_ekf::<f32>)] {
+            for (prec, f) in [
+                ("f64", s_ekf::<f64> as fn(&mut Criterion, &str)),
+                ("f32", s_ekf::<f32>),
+            ] {
                 f(c, &format!("uav-epoch/L3/{prec}/{}", algo.name()));
             }
             continue;
@@ -159,8 +184,12 @@ fn algorithms(c: &mut Criterion) {
 fn s_ekf<T: Real>(c: &mut Criterion, name: &str) {
     let site = Site::<T, 6>::new(&SITE.map(|s| s.map(T::lit)), 0).unwrap();
     let p0 = truth(0, 0.0);
-    let init = [Kinematic { pos: p0.map(|v| T::lit(v + 3.0)), vel: [T::zero(); 3] }];
-    let mut n: Node<T, 1, 6, 6, 5> = Node::new(0, Algorithm::SEkf, Params::default(), site, &init).unwrap();
+    let init = [Kinematic {
+        pos: p0.map(|v| T::lit(v + 3.0)),
+        vel: [T::zero(); 3],
+    }];
+    let mut n: Node<T, 1, 6, 6, 5> =
+        Node::new(0, Algorithm::SEkf, Params::default(), site, &init).unwrap();
     let mut rng = Rng(5);
     for k in 0..40u32 {
         n.predict(k, T::lit(k as f64 * 0.1)).unwrap();

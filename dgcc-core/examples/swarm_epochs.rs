@@ -16,7 +16,11 @@ const SITE: [[f64; 3]; 6] = [
 
 fn truth(u: usize, t: f64) -> [f64; 3] {
     let a = 0.015 * t + u as f64 * 0.7;
-    [-2000.0 + 6000.0 * a.cos() + 900.0 * u as f64, 1000.0 + 6000.0 * a.sin(), 4500.0 + 15.0 * u as f64]
+    [
+        -2000.0 + 6000.0 * a.cos() + 900.0 * u as f64,
+        1000.0 + 6000.0 * a.sin(),
+        4500.0 + 15.0 * u as f64,
+    ]
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -28,14 +32,29 @@ fn run<T: Real>(epochs: u32) -> [f64; 3] {
     let init: Vec<Kinematic<T>> = (0..3)
         .map(|u| {
             let (p0, p1) = (truth(u, 0.0), truth(u, 0.1));
-            Kinematic { pos: p0.map(|v| T::lit(v + 3.0)), vel: core::array::from_fn(|a| T::lit((p1[a] - p0[a]) * 10.0)) }
+            Kinematic {
+                pos: p0.map(|v| T::lit(v + 3.0)),
+                vel: core::array::from_fn(|a| T::lit((p1[a] - p0[a]) * 10.0)),
+            }
         })
         .collect();
-    let mut nodes: Vec<node!(T, 3, 6)> =
-        (0..3).map(|i| dgcc_core::Node::new(i, Algorithm::DgccAkf, Params::default(), site.clone(), &init).unwrap()).collect();
+    let mut nodes: Vec<node!(T, 3, 6)> = (0..3)
+        .map(|i| {
+            dgcc_core::Node::new(
+                i,
+                Algorithm::DgccAkf,
+                Params::default(),
+                site.clone(),
+                &init,
+            )
+            .unwrap()
+        })
+        .collect();
     let mut seed = 1u64;
     let mut noise = move || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 3.0
     };
     for k in 0..epochs {
@@ -45,10 +64,17 @@ fn run<T: Real>(epochs: u32) -> [f64; 3] {
             let p = truth(i, t);
             let uu: Vec<UuRange<T>> = (0..3)
                 .filter(|&j| j != i)
-                .map(|j| UuRange { peer: j, range_m: T::lit(dist(p, truth(j, t)) + noise()) })
+                .map(|j| UuRange {
+                    peer: j,
+                    range_m: T::lit(dist(p, truth(j, t)) + noise()),
+                })
                 .collect();
-            let ub: Vec<UbRange<T>> =
-                (0..6).map(|b| UbRange { station: b, range_m: T::lit(dist(p, SITE[b]) + noise()) }).collect();
+            let ub: Vec<UbRange<T>> = (0..6)
+                .map(|b| UbRange {
+                    station: b,
+                    range_m: T::lit(dist(p, SITE[b]) + noise()),
+                })
+                .collect();
             n.predict(k, T::lit(t)).unwrap();
             n.update(&uu, &ub).unwrap();
             msgs.push(n.message().unwrap());
@@ -64,6 +90,13 @@ fn run<T: Real>(epochs: u32) -> [f64; 3] {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let epochs = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1000);
-    let p = if args.get(2).map(String::as_str) == Some("f32") { run::<f32>(epochs) } else { run::<f64>(epochs) };
-    println!("{epochs} epochs, UAV0 at {:.3} {:.3} {:.3}", p[0], p[1], p[2]);
+    let p = if args.get(2).map(String::as_str) == Some("f32") {
+        run::<f32>(epochs)
+    } else {
+        run::<f64>(epochs)
+    };
+    println!(
+        "{epochs} epochs, UAV0 at {:.3} {:.3} {:.3}",
+        p[0], p[1], p[2]
+    );
 }

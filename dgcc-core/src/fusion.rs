@@ -5,8 +5,8 @@
 //! needs `Y` for its own fusion anyway, so every receiver saves one
 //! inversion per neighbour.
 
-use crate::real::Real;
 use crate::kernels::{axpy, cholesky, cholesky_solve, col_of, inverse_from_cholesky, symmetrize};
+use crate::real::Real;
 use nalgebra::{SMatrix, SVector};
 
 /// The fusion message `M^i = (i, k, x^i+, P^i+)` of spec §6, with `P`
@@ -99,7 +99,7 @@ impl<T: Real, const N: usize> Message<T, N> {
         x: &SVector<T, N>,
         p: &SMatrix<T, N, N>,
     ) -> Option<Self> {
-        if !(x.iter().all(|v| v.finite()) && p.iter().all(|v| v.finite())) {
+        if !(crate::kernels::all_finite(x.as_slice()) && crate::kernels::all_finite(p.as_slice())) {
             return None;
         }
         let trace_p = p.trace();
@@ -108,7 +108,7 @@ impl<T: Real, const N: usize> Message<T, N> {
             return None;
         }
         let info = inverse_from_cholesky(&l);
-        if !(trace_p > T::zero() && info.iter().all(|v| v.finite())) {
+        if !(trace_p > T::zero() && crate::kernels::all_finite(info.as_slice())) {
             return None;
         }
         Some(Message {
@@ -123,8 +123,8 @@ impl<T: Real, const N: usize> Message<T, N> {
     /// Checks a message's content (not its sender or epoch): finite values,
     /// positive trace, positive definite information matrix.
     pub fn check_content(&self) -> Result<(), Rejection> {
-        if !(self.x.iter().all(|v| v.finite())
-            && self.info.iter().all(|v| v.finite())
+        if !(crate::kernels::all_finite(self.x.as_slice())
+            && crate::kernels::all_finite(self.info.as_slice())
             && self.trace_p.finite())
         {
             return Err(Rejection::NonFinite);
@@ -185,7 +185,7 @@ pub(crate) fn fast_ci<'a, T: Real, const N: usize>(
     let dx = cholesky_solve(&y, &b);
     let p = inverse_from_cholesky(&y);
     let x = own.x + dx;
-    if !(x.iter().all(|v| v.finite()) && p.iter().all(|v| v.finite())) {
+    if !(crate::kernels::all_finite(x.as_slice()) && crate::kernels::all_finite(p.as_slice())) {
         return None;
     }
     Some(Fused { x, p })

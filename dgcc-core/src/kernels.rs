@@ -189,14 +189,39 @@ pub(crate) fn joseph<T: Real, const N: usize, const M: usize>(
 
 /// Column `c` of a column-major matrix.
 #[inline(always)]
-pub(crate) fn col_of<T: Real, const R: usize, const C: usize>(a: &SMatrix<T, R, C>, c: usize) -> &[T] {
+pub(crate) fn col_of<T: Real, const R: usize, const C: usize>(
+    a: &SMatrix<T, R, C>,
+    c: usize,
+) -> &[T] {
     &a.as_slice()[c * R..(c + 1) * R]
 }
 
 /// Column `c` of a column-major matrix, mutable.
 #[inline(always)]
-pub(crate) fn col_mut<T: Real, const R: usize, const C: usize>(a: &mut SMatrix<T, R, C>, c: usize) -> &mut [T] {
+pub(crate) fn col_mut<T: Real, const R: usize, const C: usize>(
+    a: &mut SMatrix<T, R, C>,
+    c: usize,
+) -> &mut [T] {
     &mut a.as_mut_slice()[c * R..(c + 1) * R]
+}
+
+/// Every value finite: `0 * v` is `0` for a finite `v` and NaN otherwise, so
+/// one vectorisable sum answers for the whole slice.
+#[inline]
+pub(crate) fn all_finite<T: Real>(s: &[T]) -> bool {
+    let z = T::zero();
+    let mut acc = [z; 4];
+    let mut c = s.chunks_exact(4);
+    for x in &mut c {
+        for i in 0..4 {
+            acc[i] += x[i] * z;
+        }
+    }
+    let mut t = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for x in c.remainder() {
+        t += *x * z;
+    }
+    t == z
 }
 
 /// `y += a x` over the common length.
@@ -267,7 +292,9 @@ pub(crate) fn cholesky<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) -> boo
 /// `A^-1` from the factor `U` of [`cholesky`]: `V = U^-1` column by column
 /// (back substitution by contiguous column updates), then `A^-1 = V V^T`
 /// as a sum of outer products of `V`'s columns (upper triangle, mirrored).
-pub(crate) fn inverse_from_cholesky<T: Real, const N: usize>(u: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+pub(crate) fn inverse_from_cholesky<T: Real, const N: usize>(
+    u: &SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
     let us = u.as_slice();
     let mut v = SMatrix::<T, N, N>::zeros();
     {
@@ -298,7 +325,10 @@ pub(crate) fn inverse_from_cholesky<T: Real, const N: usize>(u: &SMatrix<T, N, N
 }
 
 /// Solves `U^T U x = b` with the factor of [`cholesky`].
-pub(crate) fn cholesky_solve<T: Real, const N: usize>(u: &SMatrix<T, N, N>, b: &SVector<T, N>) -> SVector<T, N> {
+pub(crate) fn cholesky_solve<T: Real, const N: usize>(
+    u: &SMatrix<T, N, N>,
+    b: &SVector<T, N>,
+) -> SVector<T, N> {
     let us = u.as_slice();
     let mut x = *b;
     let xs = x.as_mut_slice();

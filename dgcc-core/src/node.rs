@@ -210,7 +210,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 x[h + 3 * u + a] = k.vel[a];
             }
         }
-        if x.iter().any(|v| !v.finite()) {
+        if !crate::kernels::all_finite(x.as_slice()) {
             return Err(Error::NonFiniteInput);
         }
         let mut p = SMatrix::<T, N, N>::zeros();
@@ -432,7 +432,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         }
         let info = crate::kernels::inverse_from_cholesky(&self.factor);
         let trace_p = self.p.trace();
-        (info.iter().all(|v| v.finite()) && trace_p.finite()).then_some(Message {
+        (crate::kernels::all_finite(info.as_slice()) && trace_p.finite()).then_some(Message {
             sender: self.id as u8,
             epoch: self.epoch,
             x: self.x,
@@ -448,7 +448,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             && msg.epoch == self.epoch
             && msg.x == self.x
             && msg.trace_p == self.p.trace()
-            && msg.info.iter().all(|v| v.finite())
+            && crate::kernels::all_finite(msg.info.as_slice())
     }
 
     /// This UAV's fusion message from its local posterior (spec §6), `Y =

@@ -83,8 +83,8 @@ fn dx_of<T: Real, const N: usize, const M: usize>(
 }
 
 fn finite_posterior<T: Real, const N: usize>(dx: &SVector<T, N>, p: &SMatrix<T, N, N>) -> bool {
-    dx.iter().all(|v| v.finite())
-        && p.iter().all(|v| v.finite())
+    crate::kernels::all_finite(dx.as_slice())
+        && crate::kernels::all_finite(p.as_slice())
         && (0..N).all(|i| p[(i, i)] > T::zero())
 }
 
@@ -347,7 +347,7 @@ pub(crate) fn correntropy<T: Real, const N: usize, const M: usize>(
         let l = factor_s(&pr.hph, &r_tilde, m).ok_or(SkipReason::InnovationNotPositiveDefinite)?;
         k = gain(&pr.pht, &l, m);
         let dx_new = dx_of(&k, &rows.z, m);
-        if !dx_new.iter().all(|v| v.finite()) {
+        if !crate::kernels::all_finite(dx_new.as_slice()) {
             return Err(SkipReason::NonFinite);
         }
         let change = (dx_new - dx).norm();

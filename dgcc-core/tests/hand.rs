@@ -198,16 +198,35 @@ fn a_missing_own_message_is_formed_from_the_posterior() {
 fn structured_prediction_equals_the_dense_formula() {
     let site = Site::<f64, 2>::new(&[[0.0, 0.0, 0.0], [5000.0, 1000.0, 30.0]], 0).unwrap();
     let start = [
-        Kinematic { pos: [1000.0, 2000.0, 4500.0], vel: [4.0, 5.0, 6.0] },
-        Kinematic { pos: [3000.0, -2000.0, 4400.0], vel: [-4.0, 5.0, 1.0] },
+        Kinematic {
+            pos: [1000.0, 2000.0, 4500.0],
+            vel: [4.0, 5.0, 6.0],
+        },
+        Kinematic {
+            pos: [3000.0, -2000.0, 4400.0],
+            vel: [-4.0, 5.0, 1.0],
+        },
     ];
-    let mut n: Node<f64, 2, 12, 2, 2> = Node::new(1, Algorithm::DEkf, Params::default(), site, &start).unwrap();
+    let mut n: Node<f64, 2, 12, 2, 2> =
+        Node::new(1, Algorithm::DEkf, Params::default(), site, &start).unwrap();
     for k in 0..2u32 {
         n.predict(k, 0.1 * k as f64).unwrap();
         let rep = n
             .update(
-                &[dgcc_core::UuRange { peer: 0, range_m: 4480.0 + k as f64 }],
-                &[UbRange { station: 0, range_m: 5000.0 }, UbRange { station: 1, range_m: 4600.0 }],
+                &[dgcc_core::UuRange {
+                    peer: 0,
+                    range_m: 4480.0 + k as f64,
+                }],
+                &[
+                    UbRange {
+                        station: 0,
+                        range_m: 5000.0,
+                    },
+                    UbRange {
+                        station: 1,
+                        range_m: 4600.0,
+                    },
+                ],
             )
             .unwrap();
         assert_eq!(rep.outcome, UpdateOutcome::Updated);

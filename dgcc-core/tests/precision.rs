@@ -16,14 +16,22 @@ fn f32_agrees_with_f64_over_300_epochs() {
         let mut worst_err: f64 = 0.0;
         for k in 0..300 {
             for u in 0..3 {
-                let d = (0..3).map(|c| (a[k][u][c] - b[k][u][c]).powi(2)).sum::<f64>().sqrt();
+                let d = (0..3)
+                    .map(|c| (a[k][u][c] - b[k][u][c]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
                 worst = worst.max(d);
                 if k >= 50 {
                     worst_err = worst_err.max(err(&a, k, u));
                 }
             }
         }
-        lines.push(format!("{:9} worst |f32 - f64| = {:.4} m (worst f64 error after 5 s {:.2} m)", algo.name(), worst, worst_err));
+        lines.push(format!(
+            "{:9} worst |f32 - f64| = {:.4} m (worst f64 error after 5 s {:.2} m)",
+            algo.name(),
+            worst,
+            worst_err
+        ));
         // An f32 step at 33 km is 4 mm; the filters agree to centimetres.
         assert!(worst < 0.02, "{}: {worst} m", algo.name());
         assert!(worst_err < 15.0, "{}: f64 error {worst_err} m", algo.name());

@@ -53,3 +53,43 @@ pub fn static_ram() -> (usize, usize, usize) {
         addr(&__euninit) - addr(&__suninit),
     )
 }
+
+/// Current stack pointer.
+#[inline(always)]
+pub fn sp() -> usize {
+    cortex_m::register::msp::read() as usize
+}
+
+/// Re-paints the unused stack (from the bottom up to `margin` bytes below
+/// the current stack pointer) so that [`stack_used_below`] measures only
+/// what runs after this call. Returns the stack pointer it measured from.
+#[inline(never)]
+pub fn repaint(margin: usize) -> usize {
+    let sp0 = sp();
+    let bottom = addr(&_stack_end);
+    let mut p = bottom;
+    while p + margin < sp0 {
+        // SAFETY: word-aligned addresses in the stack region strictly below
+        // the live stack pointer (minus a margin covering this function's
+        // own frame): no live data is stored there (no interrupts run).
+        unsafe { core::ptr::write_volatile(p as *mut u32, STACK_PAINT_VALUE) };
+        p += 4;
+    }
+    sp0
+}
+
+/// Bytes of stack used below `sp0` (a value returned by [`repaint`]) since
+/// that call: from `sp0` down to the lowest overwritten word.
+pub fn stack_used_below(sp0: usize) -> usize {
+    let bottom = addr(&_stack_end);
+    let mut p = bottom;
+    while p < sp0 {
+        // SAFETY: as in `stack_high_water`: aligned, below the live stack.
+        let w = unsafe { core::ptr::read_volatile(p as *const u32) };
+        if w != STACK_PAINT_VALUE {
+            break;
+        }
+        p += 4;
+    }
+    sp0.saturating_sub(p)
+}

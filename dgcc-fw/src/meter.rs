@@ -19,7 +19,7 @@ use cortex_m::peripheral::syst::SystClkSource;
 
 /// SysTick period in picoseconds on the emulated board (= instructions per
 /// tick times 1000 under `-icount shift=0`).
-#[cfg(dgcc_board = "an386")]
+#[cfg(any(dgcc_board = "an386", dgcc_board = "an385"))]
 pub const TICK_PS: u64 = 40_000;
 #[cfg(dgcc_board = "an505")]
 pub const TICK_PS: u64 = 50_000;
@@ -30,36 +30,40 @@ fn ticks_to_insns(ticks: u64) -> u64 {
     (ticks * TICK_PS + 500) / 1000
 }
 
-/// Number of region ids (markers exist for ids `0..MAX_REGIONS`).
-pub const MAX_REGIONS: usize = 16;
+/// Number of region ids (markers exist for ids `0..MAX_REGIONS`; the icount
+/// plugin counts ids 0..55).
+pub const MAX_REGIONS: usize = 56;
 
-/// Region ids used by the dgcc workload; names are printed in `REGION` lines.
+/// Region ids: configuration `cfg` (0 = DGCC-AKF, L = 3; see `swarm.rs`)
+/// phase `p` is id `PHASES * cfg + p`, so that every configuration of the
+/// sweep gets its own exact counts from the plugin.
 pub mod region {
+    /// `Node::predict`.
     pub const PREDICT: usize = 0;
+    /// `Node::update` (rows, adaptive recursion, Joseph update).
     pub const LOCAL_UPDATE: usize = 1;
-    pub const ENCODE_DECODE: usize = 2;
-    pub const FUSION: usize = 3;
-    pub const EPOCH: usize = 4;
-    /// Exactly `CALIBRATION_NOPS` NOPs: checks the plugin and the 40/tick.
-    pub const CALIBRATION: usize = 15;
-    pub const NAMES: [&str; 16] = [
+    /// `Node::message`: the information-form message of the posterior.
+    pub const MESSAGE: usize = 2;
+    /// Wire frame encode (sender) and decode (receivers).
+    pub const ENCODE_DECODE: usize = 3;
+    /// `Node::fuse` (checks and Fast CI).
+    pub const FUSION: usize = 4;
+    /// Phases per configuration.
+    pub const PHASES: usize = 5;
+    pub const PHASE_NAMES: [&str; PHASES] = [
         "predict",
         "local_update",
+        "message",
         "encode_decode",
         "fusion",
-        "epoch",
-        "",
-        "",
-        "",
-        "",
-        "",
-        "",
-        "",
-        "",
-        "",
-        "",
-        "calibration",
     ];
+    /// Exactly `CALIBRATION_INSNS` instructions: checks the plugin and the 40/tick.
+    pub const CALIBRATION: usize = 55;
+
+    /// The id of phase `phase` of configuration `cfg`.
+    pub const fn id(cfg: usize, phase: usize) -> usize {
+        PHASES * cfg + phase
+    }
 }
 
 /// Emits the hint with immediate `0x80 + code` for each listed code; the
@@ -82,7 +86,7 @@ macro_rules! hint_marker {
 #[inline(always)]
 fn marker(code: usize) {
     hint_marker!(code;
-        0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31);
+        0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107 108 109 110 111);
 }
 
 /// Marks the start of region `id` for the icount plugin (no SysTick reading).
@@ -150,7 +154,7 @@ impl Meter {
 
     /// Closes a region opened by [`Meter::begin`] and records its ticks.
     #[inline(always)]
-    pub fn end(&mut self, span: Span) {
+    pub fn end(&mut self, span: Span) -> u32 {
         region_end(span.id);
         let t1 = Self::now();
         // Down-counter: elapsed = t0 - t1 modulo 2^24.
@@ -162,30 +166,40 @@ impl Meter {
         s.max = s.max.max(ticks);
         s.calls += 1;
         s.total += u64::from(ticks);
+        ticks_to_insns(u64::from(ticks)) as u32
     }
 
     /// Runs `f` as region `id` (`begin`, `f`, `end`). Regions may nest; an
     /// outer region includes the inner ones' markers and SysTick reads.
     #[inline(always)]
     pub fn measure<R>(&mut self, id: usize, f: impl FnOnce() -> R) -> R {
-        let span = self.begin(id);
-        let r = core::hint::black_box(f());
-        self.end(span);
-        r
+        self.measure_n(id, f).0
     }
 
-    /// Prints `COST <id> <name> <calls> <total> <min> <max>` (SysTick ticks
+    /// As [`Meter::measure`], also returning the SysTick estimate of the
+    /// region's instructions.
+    #[inline(always)]
+    pub fn measure_n<R>(&mut self, id: usize, f: impl FnOnce() -> R) -> (R, u32) {
+        let span = self.begin(id);
+        let r = core::hint::black_box(f());
+        let n = self.end(span);
+        (r, n)
+    }
+
+    /// Prints `COST <id> <config>/<phase> <calls> <total> <min> <max>` (SysTick ticks
     /// converted to approximate instructions) for every region used.
-    pub fn report(&self, names: &[&str]) {
+    pub fn report(&self, name: impl Fn(usize) -> (&'static str, &'static str)) {
         for (id, s) in self.stats.iter().enumerate() {
             if s.calls == 0 {
                 continue;
             }
-            let name = names.get(id).copied().unwrap_or("?");
+            let (a, b) = name(id);
             semihosting::println!(
-                "COST {} {} {} {} {} {}",
+                "COST {} {}{}{} {} {} {} {}",
                 id,
-                name,
+                a,
+                if b.is_empty() { "" } else { "/" },
+                b,
                 s.calls,
                 ticks_to_insns(s.total),
                 ticks_to_insns(u64::from(s.min)),
