@@ -224,31 +224,50 @@ pub(crate) fn all_finite<T: Real>(s: &[T]) -> bool {
     t == z
 }
 
-/// `y += a x` over the common length.
+/// `y += a x` over the common length. Unrolled by four with indexed
+/// accesses on re-sliced inputs, so the bounds checks fold away and the
+/// loop body is four multiply-adds (the target has no SIMD; the host
+/// vectorises it).
 #[inline(always)]
 pub(crate) fn axpy<T: Real>(y: &mut [T], a: T, x: &[T]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * *xi;
+    let n = y.len().min(x.len());
+    let (y, x) = (&mut y[..n], &x[..n]);
+    let q = n - n % 4;
+    let mut i = 0;
+    while i < q {
+        y[i] += a * x[i];
+        y[i + 1] += a * x[i + 1];
+        y[i + 2] += a * x[i + 2];
+        y[i + 3] += a * x[i + 3];
+        i += 4;
+    }
+    while i < n {
+        y[i] += a * x[i];
+        i += 1;
     }
 }
 
 /// Dot product over the common length, with four partial sums so that the
-/// loop vectorises (the summation order is fixed, hence reproducible).
+/// loop vectorises on the host and pipelines on the target (the summation
+/// order is fixed, hence reproducible across platforms).
 #[inline(always)]
 fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [T::zero(); 4];
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        for i in 0..4 {
-            acc[i] += x[i] * y[i];
-        }
+    let q = n - n % 4;
+    let (mut s0, mut s1, mut s2, mut s3) = (T::zero(), T::zero(), T::zero(), T::zero());
+    let mut i = 0;
+    while i < q {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2];
+        s3 += a[i + 3] * b[i + 3];
+        i += 4;
     }
-    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        s += *x * *y;
+    let mut s = (s0 + s2) + (s1 + s3);
+    while i < n {
+        s += a[i] * b[i];
+        i += 1;
     }
     s
 }
