@@ -6,7 +6,22 @@
 //! length, [`Receiver::receive`] decodes one frame from a byte slice in a
 //! streaming fashion (no copy, no scratch buffer) and returns a checked
 //! [`Message`] or a [`WireError`], counting every drop by reason in
-//! [`WireDrops`].
+//! [`WireDrops`]; [`Receiver::receive_into`] does the same into a caller's
+//! message (no 1380-byte message moved around for `f32`, `N = 18`).
+//!
+//! # Cost
+//!
+//! Decoding makes one pass over the frame per COBS block (a block's data
+//! bytes are contiguous in the frame): framing, length and CRC together, the
+//! CRC checked by its residue (the CRC of content and CRC is a constant);
+//! then the scalars are read straight out of the blocks into the message
+//! (signed frames: one more pass for the tag). Encoding stages the frame
+//! bytes in a 128-byte chunk on the stack, which goes through the CRC (and
+//! the tag) and is COBS-copied a run at a time. The CRC-32 is table-driven,
+//! sliced by 4 (4 KiB of tables in flash), and finds zero bytes on the way.
+//! On the Cortex-M4F (`dgcc-fw`, `f32`, `L = 3`) an encode takes about 9k
+//! instructions and a decode about 15k plus the content check's Cholesky
+//! factorisation (about 10k).
 //!
 //! # Frame layout
 //!
@@ -111,13 +126,11 @@
 use crate::fusion::{Message, Rejection};
 use crate::real::Real;
 use core::fmt;
-use core::marker::PhantomData;
 use crc::{CRC_32_ISO_HDLC, Crc};
 use hmac::digest::KeyInit;
 use hmac::{Hmac, Mac};
 use nalgebra::{SMatrix, SVector};
-use serde::de::{self, Deserialize, Deserializer, SeqAccess, Visitor};
-use serde::ser::{Serialize, SerializeTuple, Serializer};
+use serde::{Deserialize, Serialize};
 use sha2::Sha256;
 
 /// The length of the header (format byte and `N`).
@@ -142,7 +155,70 @@ const MAGIC_MASK: u8 = 0xFC;
 const FLAG_AUTH: u8 = 0x01;
 const FLAG_F64: u8 = 0x02;
 
-static CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
+/// The CRC-32 of any content followed by its own CRC-32 (little-endian):
+/// that of four zero bytes, the CRC of the empty content being 0.
+const CRC_RESIDUE: u32 = Crc::<u32>::new(&CRC_32_ISO_HDLC).checksum(&[0; 4]);
+
+/// CRC-32/ISO-HDLC tables for slicing by 4 (4 KiB of flash): `[0]` is the
+/// `crc` crate's byte table, `[k][b]` the CRC of byte `b` followed by `k`
+/// zero bytes.
+static CRC_TABLES: [[u32; 256]; 4] = {
+    let crc = Crc::<u32>::new(&CRC_32_ISO_HDLC);
+    let mut t = [[0u32; 256]; 4];
+    t[0] = crc.table()[0];
+    let mut k = 1;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let p = t[k - 1][b];
+            t[k][b] = (p >> 8) ^ t[0][(p & 0xFF) as usize];
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+};
+
+/// A running CRC-32/ISO-HDLC (the register: starts at all ones, ends
+/// inverted).
+#[derive(Clone, Copy)]
+struct Crc32(u32);
+
+impl Crc32 {
+    const fn new() -> Self {
+        Crc32(!0)
+    }
+
+    /// Advances over `data`, a word at a time; whether `data` holds a 0x00
+    /// (found on the way, for COBS).
+    #[inline]
+    fn update(&mut self, data: &[u8]) -> bool {
+        let [t0, t1, t2, t3] = &CRC_TABLES;
+        let mut crc = self.0;
+        let mut zero = 0u32;
+        let mut words = data.chunks_exact(4);
+        for w in &mut words {
+            let v = u32::from_le_bytes([w[0], w[1], w[2], w[3]]);
+            zero |= v.wrapping_sub(0x0101_0101) & !v;
+            let x = crc ^ v;
+            crc = t3[(x & 0xFF) as usize]
+                ^ t2[((x >> 8) & 0xFF) as usize]
+                ^ t1[((x >> 16) & 0xFF) as usize]
+                ^ t0[(x >> 24) as usize];
+        }
+        let mut has_zero = zero & 0x8080_8080 != 0;
+        for &b in words.remainder() {
+            has_zero |= b == 0;
+            crc = t0[((crc ^ b as u32) & 0xFF) as usize] ^ (crc >> 8);
+        }
+        self.0 = crc;
+        has_zero
+    }
+
+    const fn finalize(self) -> u32 {
+        !self.0
+    }
+}
 
 type HmacSha256 = Hmac<Sha256>;
 
@@ -223,16 +299,43 @@ pub trait WireScalar: Real + Serialize + for<'de> Deserialize<'de> + sealed::Sea
     const BYTES: usize;
     /// The scalar's bit in the format byte.
     const FLAG: u8;
+    /// The scalar's wire bytes (`[u8; BYTES]`).
+    #[doc(hidden)]
+    type Bytes: AsRef<[u8]> + AsMut<[u8]> + Default + Copy;
+    /// The little-endian bytes, as postcard writes them.
+    #[doc(hidden)]
+    fn to_wire(self) -> Self::Bytes;
+    /// The scalar of these little-endian bytes (every bit pattern, as postcard reads them).
+    #[doc(hidden)]
+    fn from_wire(b: Self::Bytes) -> Self;
 }
 
 impl WireScalar for f32 {
     const BYTES: usize = 4;
     const FLAG: u8 = 0;
+    type Bytes = [u8; 4];
+    #[inline(always)]
+    fn to_wire(self) -> [u8; 4] {
+        self.to_le_bytes()
+    }
+    #[inline(always)]
+    fn from_wire(b: [u8; 4]) -> Self {
+        f32::from_le_bytes(b)
+    }
 }
 
 impl WireScalar for f64 {
     const BYTES: usize = 8;
     const FLAG: u8 = FLAG_F64;
+    type Bytes = [u8; 8];
+    #[inline(always)]
+    fn to_wire(self) -> [u8; 8] {
+        self.to_le_bytes()
+    }
+    #[inline(always)]
+    fn from_wire(b: [u8; 8]) -> Self {
+        f64::from_le_bytes(b)
+    }
 }
 
 /// A per-swarm 256-bit key for signed frames. Holds the keyed HMAC state
@@ -403,8 +506,8 @@ impl WireDrops {
 
 // ---------------------------------------------------------------- encoding
 
-/// Streaming COBS encoder into a slice (a code byte reserved ahead of each
-/// block of up to 254 non-zero bytes).
+/// COBS encoder into a slice (a code byte reserved ahead of each block of
+/// up to 254 non-zero bytes), fed whole runs at a time.
 struct CobsWriter<'o> {
     out: &'o mut [u8],
     code_at: usize,
@@ -438,15 +541,50 @@ impl<'o> CobsWriter<'o> {
         Ok(())
     }
 
-    fn push(&mut self, b: u8) -> Result<(), EncodeError> {
-        if b == 0 {
-            return self.close_block();
+    /// Encodes `data`: each run of non-zero bytes is copied at once, a zero
+    /// or a full block (254 bytes) closes the block.
+    fn write(&mut self, mut data: &[u8]) -> Result<(), EncodeError> {
+        while !data.is_empty() {
+            // `code` is 1 + the bytes in the open block, below 0xFF here.
+            let room = 0xFF - self.code as usize;
+            let span = &data[..data.len().min(room)];
+            let run = find_zero(span).unwrap_or(span.len());
+            let end = self.pos + run;
+            self.out
+                .get_mut(self.pos..end)
+                .ok_or(EncodeError::BufferTooSmall)?
+                .copy_from_slice(&span[..run]);
+            self.pos = end;
+            self.code += run as u8;
+            if run < span.len() {
+                data = &data[run + 1..];
+                self.close_block()?;
+            } else {
+                data = &data[run..];
+                if self.code == 0xFF {
+                    self.close_block()?;
+                }
+            }
         }
-        self.put(self.pos, b)?;
-        self.pos += 1;
-        self.code += 1;
-        if self.code == 0xFF {
-            self.close_block()?;
+        Ok(())
+    }
+
+    /// [`CobsWriter::write`] of `data` known to hold no 0x00.
+    fn write_nonzero(&mut self, mut data: &[u8]) -> Result<(), EncodeError> {
+        while !data.is_empty() {
+            let room = 0xFF - self.code as usize;
+            let run = data.len().min(room);
+            let end = self.pos + run;
+            self.out
+                .get_mut(self.pos..end)
+                .ok_or(EncodeError::BufferTooSmall)?
+                .copy_from_slice(&data[..run]);
+            self.pos = end;
+            self.code += run as u8;
+            data = &data[run..];
+            if self.code == 0xFF {
+                self.close_block()?;
+            }
         }
         Ok(())
     }
@@ -459,64 +597,113 @@ impl<'o> CobsWriter<'o> {
     }
 }
 
+/// The index of the first 0x00 in `s`, four bytes at a time.
+#[inline]
+fn find_zero(s: &[u8]) -> Option<usize> {
+    let mut words = s.chunks_exact(4);
+    let mut at = 0;
+    for w in &mut words {
+        let v = u32::from_le_bytes([w[0], w[1], w[2], w[3]]);
+        if v.wrapping_sub(0x0101_0101) & !v & 0x8080_8080 != 0 {
+            break;
+        }
+        at += 4;
+    }
+    s[at..].iter().position(|&b| b == 0).map(|i| at + i)
+}
+
+/// Size of the encoder's staging buffer: frame bytes are gathered here and
+/// go through the CRC, the tag and COBS a chunk at a time.
+const CHUNK: usize = 128;
+
 /// Everything written to a frame goes through here: COBS, CRC and tag.
 struct Sink<'o> {
     cobs: CobsWriter<'o>,
-    crc: crc::Digest<'static, u32>,
+    crc: Crc32,
     mac: Option<HmacSha256>,
+    buf: [u8; CHUNK],
+    fill: usize,
 }
 
 impl Sink<'_> {
-    /// Frame bytes covered by the CRC and (while it runs) the tag.
-    fn write(&mut self, data: &[u8]) -> Result<(), EncodeError> {
-        for &b in data {
-            self.cobs.push(b)?;
-        }
-        self.crc.update(data);
+    /// Passes the staged bytes to the CRC, the tag (while it runs) and COBS.
+    fn flush(&mut self) -> Result<(), EncodeError> {
+        let data = &self.buf[..self.fill];
+        let zero = self.crc.update(data);
         if let Some(mac) = &mut self.mac {
             mac.update(data);
         }
-        Ok(())
-    }
-}
-
-impl postcard::ser_flavors::Flavor for &mut Sink<'_> {
-    type Output = ();
-
-    fn try_push(&mut self, data: u8) -> postcard::Result<()> {
-        self.write(&[data])
-            .map_err(|_| postcard::Error::SerializeBufferFull)
-    }
-
-    fn try_extend(&mut self, data: &[u8]) -> postcard::Result<()> {
-        self.write(data)
-            .map_err(|_| postcard::Error::SerializeBufferFull)
-    }
-
-    fn finalize(self) -> postcard::Result<()> {
-        Ok(())
-    }
-}
-
-/// The postcard payload of a message: one tuple, no length prefixes.
-struct PayloadRef<'m, T, const N: usize>(&'m Message<T, N>);
-
-impl<T: WireScalar, const N: usize> Serialize for PayloadRef<'_, T, N> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let m = self.0;
-        let mut t = s.serialize_tuple(2 + scalars(N))?;
-        t.serialize_element(&m.sender)?;
-        t.serialize_element(&m.epoch)?;
-        t.serialize_element(&m.trace_p)?;
-        for v in m.x.iter() {
-            t.serialize_element(v)?;
+        if zero {
+            self.cobs.write(data)?;
+        } else {
+            self.cobs.write_nonzero(data)?;
         }
-        for i in 0..N {
-            for j in i..N {
-                t.serialize_element(&m.info[(i, j)])?;
+        self.fill = 0;
+        Ok(())
+    }
+
+    /// Frame bytes covered by the CRC and (while it runs) the tag; at most
+    /// [`CHUNK`] at a time.
+    #[inline(always)]
+    fn write(&mut self, data: &[u8]) -> Result<(), EncodeError> {
+        if self.fill + data.len() > CHUNK {
+            self.flush()?;
+        }
+        let end = self.fill + data.len();
+        self.buf
+            .get_mut(self.fill..end)
+            .ok_or(EncodeError::BufferTooSmall)?
+            .copy_from_slice(data);
+        self.fill = end;
+        Ok(())
+    }
+
+    /// Stages the wire bytes of `vals`.
+    #[inline(always)]
+    fn scalars<'a, T: WireScalar + 'a>(
+        &mut self,
+        vals: impl Iterator<Item = &'a T>,
+    ) -> Result<(), EncodeError> {
+        for v in vals {
+            if self.fill + T::BYTES > CHUNK {
+                self.flush()?;
             }
+            let end = self.fill + T::BYTES;
+            self.buf
+                .get_mut(self.fill..end)
+                .ok_or(EncodeError::BufferTooSmall)?
+                .copy_from_slice(v.to_wire().as_ref());
+            self.fill = end;
         }
-        t.end()
+        Ok(())
+    }
+
+    /// The postcard payload (a tuple: sender, varint epoch, `trace_p`, `x`,
+    /// the upper triangle of `info` row by row).
+    fn payload<T: WireScalar, const N: usize>(
+        &mut self,
+        m: &Message<T, N>,
+    ) -> Result<(), EncodeError> {
+        let mut head = [0u8; 6];
+        head[0] = m.sender;
+        let mut v = m.epoch;
+        let mut at = 1;
+        while v >= 0x80 {
+            head[at] = (v as u8) | 0x80;
+            v >>= 7;
+            at += 1;
+        }
+        head[at] = v as u8;
+        self.write(&head[..at + 1])?;
+        self.scalars(core::iter::once(&m.trace_p))?;
+        self.scalars(m.x.iter())?;
+        // Row i of the upper triangle, (i, i..N), is row i of the
+        // column-major storage from column i on: every N-th element.
+        let info = m.info.as_slice();
+        for i in 0..N {
+            self.scalars(info[i * N + i..].iter().step_by(N))?;
+        }
+        Ok(())
     }
 }
 
@@ -529,24 +716,25 @@ fn encode_with<T: WireScalar, const N: usize>(
     let auth = if signing.is_some() { FLAG_AUTH } else { 0 };
     let mut sink = Sink {
         cobs: CobsWriter::new(out)?,
-        crc: CRC32.digest(),
+        crc: Crc32::new(),
         mac: signing.map(|(k, _)| k.mac.clone()),
+        buf: [0; CHUNK],
+        fill: 0,
     };
     sink.write(&[MAGIC | T::FLAG | auth, N as u8])?;
-    postcard::serialize_with_flavor::<_, _, ()>(&PayloadRef(msg), &mut sink)
-        .map_err(|_| EncodeError::BufferTooSmall)?;
+    sink.payload(msg)?;
     if let Some((_, counter)) = signing {
         sink.write(&counter.to_le_bytes())?;
+        sink.flush()?;
         if let Some(mac) = sink.mac.take() {
             let full = mac.finalize().into_bytes();
             sink.write(&full[..TAG_LEN])?;
         }
     }
+    sink.flush()?;
     let crc = sink.crc.finalize().to_le_bytes();
     let mut cobs = sink.cobs;
-    for b in crc {
-        cobs.push(b)?;
-    }
+    cobs.write(&crc)?;
     cobs.finish()
 }
 
@@ -613,188 +801,228 @@ impl Signer {
 
 // ---------------------------------------------------------------- decoding
 
-/// Streaming COBS decoder over a frame without its delimiter.
-#[derive(Clone)]
-struct CobsReader<'a> {
-    src: &'a [u8],
-    pos: usize,
-    left: usize,
-    zero_pending: bool,
+/// First pass over a frame without its delimiter, block by block: the COBS
+/// framing, the decoded length and whether the CRC matches. A block's data
+/// bytes are contiguous in the frame, so the CRC runs over slices of it.
+///
+/// The CRC is checked through its residue: the CRC of the content
+/// including its own trailing CRC-32 (little-endian) is a constant, and for
+/// a given content exactly one trailing value reaches it, the correct one.
+fn scan_frame(body: &[u8]) -> Result<(usize, bool), WireError> {
+    let mut crc = Crc32::new();
+    let mut pos = 0;
+    let mut len = 0;
+    let mut zero = false;
+    while let Some(&code) = body.get(pos) {
+        if code == 0 {
+            return Err(WireError::BadFraming);
+        }
+        if zero {
+            crc.update(&[0]);
+            len += 1;
+        }
+        let start = pos + 1;
+        let end = start + code as usize - 1;
+        let block = body.get(start..end).ok_or(WireError::BadFraming)?;
+        if crc.update(block) {
+            return Err(WireError::BadFraming);
+        }
+        len += block.len();
+        pos = end;
+        zero = code < 0xFF;
+    }
+    Ok((len, crc.finalize() == CRC_RESIDUE))
 }
 
-impl<'a> CobsReader<'a> {
+/// Reader of the decoded bytes of a frame whose framing [`scan_frame`] has
+/// accepted (its `Err`s are then unreachable; they keep it panic-free).
+#[derive(Clone, Copy)]
+struct Decoded<'a> {
+    src: &'a [u8],
+    /// The next data byte of the current block (or the next code byte).
+    pos: usize,
+    /// Data bytes left in the current block.
+    left: usize,
+    /// A 0x00 follows the current block (if another block follows it).
+    zero: bool,
+}
+
+impl<'a> Decoded<'a> {
     fn new(src: &'a [u8]) -> Self {
-        CobsReader {
+        Decoded {
             src,
             pos: 0,
             left: 0,
-            zero_pending: false,
+            zero: false,
         }
     }
 
-    /// The next decoded byte, `Ok(None)` at the end, `Err` on bad framing.
-    fn next(&mut self) -> Result<Option<u8>, WireError> {
-        loop {
-            if self.left > 0 {
-                let b = *self.src.get(self.pos).ok_or(WireError::BadFraming)?;
-                if b == 0 {
-                    return Err(WireError::BadFraming);
-                }
-                self.pos += 1;
-                self.left -= 1;
-                return Ok(Some(b));
-            }
-            let Some(&code) = self.src.get(self.pos) else {
-                return Ok(None);
-            };
-            if self.zero_pending {
-                self.zero_pending = false;
-                return Ok(Some(0));
+    /// The next run of at most `max` (at least 1) contiguous decoded bytes.
+    fn chunk(&mut self, max: usize) -> Result<&'a [u8], WireError> {
+        while self.left == 0 {
+            let &code = self.src.get(self.pos).ok_or(WireError::BadFraming)?;
+            if self.zero {
+                self.zero = false;
+                return Ok(&[0]);
             }
             if code == 0 {
                 return Err(WireError::BadFraming);
             }
             self.pos += 1;
             self.left = code as usize - 1;
-            if self.src.len() - self.pos < self.left {
-                return Err(WireError::BadFraming);
+            self.zero = code < 0xFF;
+        }
+        let n = self.left.min(max);
+        let s = self
+            .src
+            .get(self.pos..self.pos + n)
+            .ok_or(WireError::BadFraming)?;
+        self.pos += n;
+        self.left -= n;
+        Ok(s)
+    }
+
+    /// Fills `dst` with the next decoded bytes.
+    #[inline(always)]
+    fn fill(&mut self, dst: &mut [u8]) -> Result<(), WireError> {
+        let n = dst.len();
+        if self.left >= n
+            && let Some(s) = self.src.get(self.pos..self.pos + n)
+        {
+            dst.copy_from_slice(s);
+            self.pos += n;
+            self.left -= n;
+            return Ok(());
+        }
+        self.fill_slow(dst)
+    }
+
+    #[inline(never)]
+    fn fill_slow(&mut self, dst: &mut [u8]) -> Result<(), WireError> {
+        let mut at = 0;
+        while at < dst.len() {
+            let s = self.chunk(dst.len() - at)?;
+            dst.get_mut(at..at + s.len())
+                .ok_or(WireError::BadFraming)?
+                .copy_from_slice(s);
+            at += s.len();
+        }
+        Ok(())
+    }
+
+    fn take<const K: usize>(&mut self) -> Result<[u8; K], WireError> {
+        let mut a = [0u8; K];
+        self.fill(&mut a)?;
+        Ok(a)
+    }
+
+    #[inline(always)]
+    fn scalar<T: WireScalar>(&mut self) -> Result<T, WireError> {
+        let mut b = T::Bytes::default();
+        self.fill(b.as_mut())?;
+        Ok(T::from_wire(b))
+    }
+
+    /// Fills `dst` with the next scalars, whole runs of a block at a time.
+    fn scalars<T: WireScalar>(&mut self, mut dst: &mut [T]) -> Result<(), WireError> {
+        while !dst.is_empty() {
+            let k = (self.left / T::BYTES).min(dst.len());
+            if k == 0 {
+                // A scalar across a block boundary (or a 0x00 in it).
+                let (first, rest) = core::mem::take(&mut dst)
+                    .split_first_mut()
+                    .ok_or(WireError::BadFraming)?;
+                *first = self.scalar()?;
+                dst = rest;
+                continue;
             }
-            self.zero_pending = code < 0xFF;
-        }
-    }
-}
-
-/// postcard input over the decoded payload bytes.
-struct Source<'a> {
-    cobs: CobsReader<'a>,
-    left: usize,
-    tmp: [u8; 8],
-}
-
-impl<'a> postcard::de_flavors::Flavor<'a> for Source<'a> {
-    type Remainder = usize;
-    type Source = ();
-
-    fn pop(&mut self) -> postcard::Result<u8> {
-        if self.left == 0 {
-            return Err(postcard::Error::DeserializeUnexpectedEnd);
-        }
-        self.left -= 1;
-        match self.cobs.next() {
-            Ok(Some(b)) => Ok(b),
-            _ => Err(postcard::Error::DeserializeUnexpectedEnd),
-        }
-    }
-
-    fn size_hint(&self) -> Option<usize> {
-        Some(self.left)
-    }
-
-    fn try_take_n(&mut self, _ct: usize) -> postcard::Result<&'a [u8]> {
-        // Only borrowed strings and byte slices need this; the payload has none.
-        Err(postcard::Error::DeserializeBadEncoding)
-    }
-
-    fn try_take_n_temp<'b>(&'b mut self, ct: usize) -> postcard::Result<&'b [u8]>
-    where
-        'a: 'b,
-    {
-        if ct > self.tmp.len() {
-            return Err(postcard::Error::DeserializeBadEncoding);
-        }
-        for i in 0..ct {
-            self.tmp[i] = self.pop()?;
-        }
-        Ok(&self.tmp[..ct])
-    }
-
-    fn finalize(self) -> postcard::Result<usize> {
-        Ok(self.left)
-    }
-}
-
-/// A decoded payload.
-struct PayloadOut<T, const N: usize>(Message<T, N>);
-
-struct PayloadVisitor<T, const N: usize>(PhantomData<T>);
-
-fn element<'de, A: SeqAccess<'de>, E: Deserialize<'de>>(seq: &mut A) -> Result<E, A::Error> {
-    seq.next_element()?
-        .ok_or_else(|| de::Error::custom("payload too short"))
-}
-
-impl<'de, T: WireScalar, const N: usize> Visitor<'de> for PayloadVisitor<T, N> {
-    type Value = PayloadOut<T, N>;
-
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("a DGCC fusion message payload")
-    }
-
-    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
-        let sender: u8 = element(&mut seq)?;
-        let epoch: u32 = element(&mut seq)?;
-        let trace_p: T = element(&mut seq)?;
-        let mut x = SVector::<T, N>::zeros();
-        for v in x.iter_mut() {
-            *v = element(&mut seq)?;
-        }
-        let mut info = SMatrix::<T, N, N>::zeros();
-        for i in 0..N {
-            for j in i..N {
-                let v: T = element(&mut seq)?;
-                info[(i, j)] = v;
-                info[(j, i)] = v;
+            let end = self.pos + k * T::BYTES;
+            let src = self.src.get(self.pos..end).ok_or(WireError::BadFraming)?;
+            let (head, rest) = core::mem::take(&mut dst).split_at_mut(k);
+            for (d, c) in head.iter_mut().zip(src.chunks_exact(T::BYTES)) {
+                let mut b = T::Bytes::default();
+                b.as_mut().copy_from_slice(c);
+                *d = T::from_wire(b);
             }
+            self.pos = end;
+            self.left -= k * T::BYTES;
+            dst = rest;
         }
-        Ok(PayloadOut(Message {
-            sender,
-            epoch,
-            x,
-            info,
-            trace_p,
-        }))
+        Ok(())
+    }
+
+    /// Feeds the next `count` decoded bytes to `f`, a run at a time.
+    fn feed(&mut self, mut count: usize, mut f: impl FnMut(&[u8])) -> Result<(), WireError> {
+        while count > 0 {
+            let s = self.chunk(count)?;
+            f(s);
+            count -= s.len();
+        }
+        Ok(())
     }
 }
 
-impl<'de, T: WireScalar, const N: usize> Deserialize<'de> for PayloadOut<T, N> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        d.deserialize_tuple(2 + scalars(N), PayloadVisitor::<T, N>(PhantomData))
-    }
-}
-
-/// What the second pass over a frame collects.
-struct Scan {
-    format: u8,
-    n: u8,
-    crc_ok: bool,
-    tag_ok: bool,
-    counter: [u8; COUNTER_LEN],
-}
-
-/// Feeds the decoded bytes in `range` of `r` to `f` in chunks.
-fn feed(
-    r: &mut CobsReader<'_>,
-    mut count: usize,
-    mut f: impl FnMut(&[u8]),
+/// Parses a postcard payload of exactly `len` bytes (sender, varint epoch,
+/// `trace_p`, `x`, the upper triangle of `info` row by row) into `out`,
+/// mirroring the triangle. Refuses what postcard refuses: a varint longer
+/// than 5 bytes or above `u32::MAX`, a payload too short or too long.
+fn parse_payload<T: WireScalar, const N: usize>(
+    r: &mut Decoded<'_>,
+    len: usize,
+    out: &mut Message<T, N>,
 ) -> Result<(), WireError> {
-    let mut chunk = [0u8; 64];
-    while count > 0 {
-        let n = count.min(chunk.len());
-        for b in chunk.iter_mut().take(n) {
-            *b = r.next()?.ok_or(WireError::BadFraming)?;
+    let bad = |_| WireError::WrongDimension;
+    let [sender] = r.take::<1>().map_err(bad)?;
+    let mut used = 1;
+    let mut epoch = 0u32;
+    let mut i = 0;
+    loop {
+        if i == 5 || used >= len {
+            return Err(WireError::WrongDimension);
         }
-        f(&chunk[..n]);
-        count -= n;
+        let [b] = r.take::<1>().map_err(bad)?;
+        used += 1;
+        epoch |= ((b & 0x7F) as u32) << (7 * i);
+        if b & 0x80 == 0 {
+            if i == 4 && b > 0x0F {
+                return Err(WireError::WrongDimension);
+            }
+            break;
+        }
+        i += 1;
+    }
+    if len - used != T::BYTES * scalars(N) {
+        return Err(WireError::WrongDimension);
+    }
+    out.sender = sender;
+    out.epoch = epoch;
+    r.scalars(core::slice::from_mut(&mut out.trace_p))
+        .map_err(bad)?;
+    r.scalars(out.x.as_mut_slice()).map_err(bad)?;
+    // Row i of the upper triangle, (i, i..N), lands in column i's lower
+    // part (contiguous in the column-major storage), then is mirrored.
+    let info = out.info.as_mut_slice();
+    for i in 0..N {
+        r.scalars(&mut info[i * N + i..(i + 1) * N]).map_err(bad)?;
+    }
+    for i in 0..N {
+        for j in i + 1..N {
+            info[j * N + i] = info[i * N + j];
+        }
     }
     Ok(())
 }
 
-fn take<const K: usize>(r: &mut CobsReader<'_>) -> Result<[u8; K], WireError> {
-    let mut a = [0u8; K];
-    for b in a.iter_mut() {
-        *b = r.next()?.ok_or(WireError::BadFraming)?;
+/// An all-zero message (sender 0, epoch 0): a slot for
+/// [`Receiver::receive_into`].
+pub fn blank<T: WireScalar, const N: usize>() -> Message<T, N> {
+    Message {
+        sender: 0,
+        epoch: 0,
+        x: SVector::zeros(),
+        info: SMatrix::zeros(),
+        trace_p: T::zero(),
     }
-    Ok(a)
 }
 
 /// The receiving end: the swarm key (if frames are signed), the per-sender
@@ -900,14 +1128,33 @@ impl<const L: usize> Receiver<L> {
     /// [`crate::Node::fuse`]. A refused frame is counted in
     /// [`Receiver::drops`] and changes nothing else, except that an
     /// authentic signed frame advances its sender's counter (see the
-    /// module's replay rule).
+    /// module's replay rule). A wrapper of [`Receiver::receive_into`].
     pub fn receive<T: WireScalar, const N: usize>(
         &mut self,
         frame: &[u8],
     ) -> Result<Message<T, N>, WireError> {
-        let r = self.check::<T, N>(frame);
+        // Built in place in the result (no copy of the message on return).
+        let mut r = Ok(blank());
+        if let Ok(m) = &mut r
+            && let Err(e) = self.receive_into(frame, m)
+        {
+            r = Err(e);
+        }
+        r
+    }
+
+    /// [`Receiver::receive`] into `out`, without moving the message around
+    /// (it is 1380 bytes for `f32` and `N = 18`): on `Ok` `out` holds the
+    /// checked message; on `Err` its content is unspecified (but some
+    /// message: every field written or left as it was).
+    pub fn receive_into<T: WireScalar, const N: usize>(
+        &mut self,
+        frame: &[u8],
+        out: &mut Message<T, N>,
+    ) -> Result<(), WireError> {
+        let r = self.check(frame, out);
         match r {
-            Ok(_) => self.accepted = self.accepted.saturating_add(1),
+            Ok(()) => self.accepted = self.accepted.saturating_add(1),
             Err(e) => self.drops.count(e),
         }
         r
@@ -916,126 +1163,84 @@ impl<const L: usize> Receiver<L> {
     fn check<T: WireScalar, const N: usize>(
         &mut self,
         frame: &[u8],
-    ) -> Result<Message<T, N>, WireError> {
+        out: &mut Message<T, N>,
+    ) -> Result<(), WireError> {
         const { assert!(N <= MAX_N, "dgcc-core wire: N must fit in one byte") };
         let body = match frame.split_last() {
             Some((0, rest)) => rest,
             _ => frame,
         };
 
-        // Pass 1: framing and decoded length.
-        let mut r = CobsReader::new(body);
-        let mut len = 0usize;
-        while r.next()?.is_some() {
-            len += 1;
-        }
+        // Pass 1: framing, decoded length, CRC.
+        let (len, crc_ok) = scan_frame(body)?;
         if len < HEADER_LEN + CRC_LEN {
             return Err(WireError::BadFraming);
         }
-
-        // Pass 2: CRC, header, tag.
-        let scan = self.scan(body, len)?;
-        if !scan.crc_ok {
+        if !crc_ok {
             return Err(WireError::BadCrc);
         }
-        if scan.format & MAGIC_MASK != MAGIC || scan.format & FLAG_F64 != T::FLAG {
+
+        // Header.
+        let mut r = Decoded::new(body);
+        let [format, n] = r.take::<HEADER_LEN>()?;
+        if format & MAGIC_MASK != MAGIC || format & FLAG_F64 != T::FLAG {
             return Err(WireError::WrongFormat);
         }
-        let signed = scan.format & FLAG_AUTH != 0;
-        let auth = match (signed, self.key.is_some()) {
-            (true, true) => Auth::HmacSha256,
-            (false, false) => Auth::None,
-            (false, true) => return Err(WireError::BadTag),
-            (true, false) => return Err(WireError::WrongFormat),
+        let signed = format & FLAG_AUTH != 0;
+        let key = match (signed, &self.key) {
+            (true, Some(k)) => Some(k),
+            (false, None) => None,
+            (false, Some(_)) => return Err(WireError::BadTag),
+            (true, None) => return Err(WireError::WrongFormat),
         };
-        if scan.n as usize != N
+        let auth = if signed { Auth::HmacSha256 } else { Auth::None };
+        if n as usize != N
             || len < content_len(T::BYTES, N, auth, 0)
             || len > max_content_len(T::BYTES, N, auth)
         {
             return Err(WireError::WrongDimension);
         }
-        if !scan.tag_ok {
-            return Err(WireError::BadTag);
+        let payload = len - HEADER_LEN - auth.overhead() - CRC_LEN;
+
+        // Pass 2 (signed frames): the tag over everything before it.
+        let mut counter = [0u8; COUNTER_LEN];
+        if let Some(k) = key {
+            let mut t = r;
+            let mut mac = k.mac.clone();
+            mac.update(&[format, n]);
+            t.feed(payload, |c| mac.update(c))?;
+            counter = t.take::<COUNTER_LEN>()?;
+            mac.update(&counter);
+            let tag = t.take::<TAG_LEN>()?;
+            if mac.verify_truncated_left(&tag).is_err() {
+                return Err(WireError::BadTag);
+            }
         }
 
         // Pass 3: the payload.
-        let mut r = CobsReader::new(body);
-        take::<HEADER_LEN>(&mut r)?;
-        let payload = len - HEADER_LEN - auth.overhead() - CRC_LEN;
-        let mut de = postcard::Deserializer::from_flavor(Source {
-            cobs: r,
-            left: payload,
-            tmp: [0; 8],
-        });
-        let PayloadOut(msg) =
-            PayloadOut::<T, N>::deserialize(&mut de).map_err(|_| WireError::WrongDimension)?;
-        if de.finalize() != Ok(0) {
-            return Err(WireError::WrongDimension);
-        }
+        parse_payload(&mut r, payload, out)?;
 
-        let s = msg.sender as usize;
+        let s = out.sender as usize;
         if s >= L {
             return Err(WireError::UnknownSender);
         }
         if signed {
-            let counter = u64::from_le_bytes(scan.counter);
+            let counter = u64::from_le_bytes(counter);
             if self.last_counter[s].is_some_and(|c| counter <= c) {
                 return Err(WireError::Replayed);
             }
             self.last_counter[s] = Some(counter);
         }
-        msg.check_content().map_err(|e| match e {
+        out.check_content().map_err(|e| match e {
             Rejection::NonFinite => WireError::NonFinite,
             _ => WireError::NotPositiveDefinite,
         })?;
         match self.last_epoch[s] {
-            Some(e) if msg.epoch < e => return Err(WireError::Stale),
-            Some(e) if msg.epoch == e => return Err(WireError::Duplicate),
+            Some(e) if out.epoch < e => return Err(WireError::Stale),
+            Some(e) if out.epoch == e => return Err(WireError::Duplicate),
             _ => {}
         }
-        self.last_epoch[s] = Some(msg.epoch);
-        Ok(msg)
-    }
-
-    /// Second pass over a frame of `len` decoded bytes (at least a header
-    /// and a CRC): the CRC, the header and, for a signed frame of a usable
-    /// length at a receiver with a key, the counter and the tag.
-    fn scan(&self, body: &[u8], len: usize) -> Result<Scan, WireError> {
-        let mut r = CobsReader::new(body);
-        let mut crc = CRC32.digest();
-        let header = take::<HEADER_LEN>(&mut r)?;
-        crc.update(&header);
-        let [format, n] = header;
-        let tail = COUNTER_LEN + TAG_LEN + CRC_LEN;
-        let mac = match &self.key {
-            Some(k) if format & FLAG_AUTH != 0 && len >= HEADER_LEN + tail => Some(k.mac.clone()),
-            _ => None,
-        };
-        let mut scan = Scan {
-            format,
-            n,
-            crc_ok: false,
-            tag_ok: false,
-            counter: [0; COUNTER_LEN],
-        };
-        if let Some(mut mac) = mac {
-            mac.update(&header);
-            feed(&mut r, len - HEADER_LEN - tail, |c| {
-                crc.update(c);
-                mac.update(c);
-            })?;
-            scan.counter = take::<COUNTER_LEN>(&mut r)?;
-            crc.update(&scan.counter);
-            mac.update(&scan.counter);
-            let tag = take::<TAG_LEN>(&mut r)?;
-            crc.update(&tag);
-            scan.tag_ok = mac.verify_truncated_left(&tag).is_ok();
-        } else {
-            feed(&mut r, len - HEADER_LEN - CRC_LEN, |c| crc.update(c))?;
-            scan.tag_ok = format & FLAG_AUTH == 0;
-        }
-        let sent = take::<CRC_LEN>(&mut r)?;
-        scan.crc_ok = crc.finalize().to_le_bytes() == sent;
-        Ok(scan)
+        self.last_epoch[s] = Some(out.epoch);
+        Ok(())
     }
 }

@@ -1075,3 +1075,408 @@ proptest! {
         prop_assert!(rx.receive::<f32, 18>(&g).is_err());
     }
 }
+
+/// The previous, streaming implementation of `Receiver::check` (three
+/// byte-by-byte COBS passes, postcard's deserializer), kept as the oracle of
+/// the rejection behaviour: same verdict on every frame, for a receiver with
+/// empty replay tables.
+mod reference {
+    use super::*;
+    use core::marker::PhantomData;
+    use dgcc_core::Rejection;
+    use serde::de::{self, Deserialize, Deserializer, SeqAccess, Visitor};
+
+    #[derive(Clone)]
+    struct CobsReader<'a> {
+        src: &'a [u8],
+        pos: usize,
+        left: usize,
+        zero_pending: bool,
+    }
+
+    impl<'a> CobsReader<'a> {
+        fn new(src: &'a [u8]) -> Self {
+            CobsReader {
+                src,
+                pos: 0,
+                left: 0,
+                zero_pending: false,
+            }
+        }
+
+        fn next(&mut self) -> Result<Option<u8>, WireError> {
+            loop {
+                if self.left > 0 {
+                    let b = *self.src.get(self.pos).ok_or(WireError::BadFraming)?;
+                    if b == 0 {
+                        return Err(WireError::BadFraming);
+                    }
+                    self.pos += 1;
+                    self.left -= 1;
+                    return Ok(Some(b));
+                }
+                let Some(&code) = self.src.get(self.pos) else {
+                    return Ok(None);
+                };
+                if self.zero_pending {
+                    self.zero_pending = false;
+                    return Ok(Some(0));
+                }
+                if code == 0 {
+                    return Err(WireError::BadFraming);
+                }
+                self.pos += 1;
+                self.left = code as usize - 1;
+                if self.src.len() - self.pos < self.left {
+                    return Err(WireError::BadFraming);
+                }
+                self.zero_pending = code < 0xFF;
+            }
+        }
+
+        fn take(&mut self, n: usize) -> Result<Vec<u8>, WireError> {
+            (0..n)
+                .map(|_| self.next()?.ok_or(WireError::BadFraming))
+                .collect()
+        }
+    }
+
+    struct Source<'a> {
+        cobs: CobsReader<'a>,
+        left: usize,
+        tmp: [u8; 8],
+    }
+
+    impl<'a> postcard::de_flavors::Flavor<'a> for Source<'a> {
+        type Remainder = usize;
+        type Source = ();
+
+        fn pop(&mut self) -> postcard::Result<u8> {
+            if self.left == 0 {
+                return Err(postcard::Error::DeserializeUnexpectedEnd);
+            }
+            self.left -= 1;
+            match self.cobs.next() {
+                Ok(Some(b)) => Ok(b),
+                _ => Err(postcard::Error::DeserializeUnexpectedEnd),
+            }
+        }
+
+        fn size_hint(&self) -> Option<usize> {
+            Some(self.left)
+        }
+
+        fn try_take_n(&mut self, _ct: usize) -> postcard::Result<&'a [u8]> {
+            Err(postcard::Error::DeserializeBadEncoding)
+        }
+
+        fn try_take_n_temp<'b>(&'b mut self, ct: usize) -> postcard::Result<&'b [u8]>
+        where
+            'a: 'b,
+        {
+            if ct > self.tmp.len() {
+                return Err(postcard::Error::DeserializeBadEncoding);
+            }
+            for i in 0..ct {
+                self.tmp[i] = self.pop()?;
+            }
+            Ok(&self.tmp[..ct])
+        }
+
+        fn finalize(self) -> postcard::Result<usize> {
+            Ok(self.left)
+        }
+    }
+
+    struct PayloadOut<T, const N: usize>(Message<T, N>);
+    struct PayloadVisitor<T, const N: usize>(PhantomData<T>);
+
+    fn element<'de, A: SeqAccess<'de>, E: Deserialize<'de>>(seq: &mut A) -> Result<E, A::Error> {
+        seq.next_element()?
+            .ok_or_else(|| de::Error::custom("payload too short"))
+    }
+
+    impl<'de, T: WireScalar, const N: usize> Visitor<'de> for PayloadVisitor<T, N> {
+        type Value = PayloadOut<T, N>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a payload")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let sender: u8 = element(&mut seq)?;
+            let epoch: u32 = element(&mut seq)?;
+            let trace_p: T = element(&mut seq)?;
+            let mut x = SVector::<T, N>::zeros();
+            for v in x.iter_mut() {
+                *v = element(&mut seq)?;
+            }
+            let mut info = SMatrix::<T, N, N>::zeros();
+            for i in 0..N {
+                for j in i..N {
+                    let v: T = element(&mut seq)?;
+                    info[(i, j)] = v;
+                    info[(j, i)] = v;
+                }
+            }
+            Ok(PayloadOut(Message {
+                sender,
+                epoch,
+                x,
+                info,
+                trace_p,
+            }))
+        }
+    }
+
+    impl<'de, T: WireScalar, const N: usize> Deserialize<'de> for PayloadOut<T, N> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            d.deserialize_tuple(2 + wire::scalars(N), PayloadVisitor::<T, N>(PhantomData))
+        }
+    }
+
+    /// The old verdict on `frame` at a fresh receiver of `L` senders
+    /// (signed frames with `key`).
+    pub fn check<T: WireScalar, const N: usize, const L: usize>(
+        frame: &[u8],
+        key: Option<&[u8; 32]>,
+    ) -> Result<Message<T, N>, WireError> {
+        let body = match frame.split_last() {
+            Some((0, rest)) => rest,
+            _ => frame,
+        };
+        let mut r = CobsReader::new(body);
+        let mut len = 0usize;
+        while r.next()?.is_some() {
+            len += 1;
+        }
+        if len < 6 {
+            return Err(WireError::BadFraming);
+        }
+        let content = CobsReader::new(body).take(len)?;
+        let (data, sent) = content.split_at(len - 4);
+        let crc_ok = crc32(data).to_le_bytes() == sent;
+        let (format, n) = (content[0], content[1]);
+        let tail = 8 + 16 + 4;
+        let tag_ok = match key {
+            Some(k) if format & 1 != 0 && len >= 2 + tail => {
+                let mut mac = Hmac::<Sha256>::new_from_slice(k).unwrap();
+                mac.update(&content[..len - 20]);
+                mac.verify_truncated_left(&content[len - 20..len - 4])
+                    .is_ok()
+            }
+            _ => format & 1 == 0,
+        };
+        if !crc_ok {
+            return Err(WireError::BadCrc);
+        }
+        let t_flag = if T::BYTES == 8 { 2 } else { 0 };
+        if format & 0xFC != 0xD0 || format & 2 != t_flag {
+            return Err(WireError::WrongFormat);
+        }
+        let signed = format & 1 != 0;
+        let auth = match (signed, key.is_some()) {
+            (true, true) => Auth::HmacSha256,
+            (false, false) => Auth::None,
+            (false, true) => return Err(WireError::BadTag),
+            (true, false) => return Err(WireError::WrongFormat),
+        };
+        if n as usize != N
+            || len < wire::content_len(T::BYTES, N, auth, 0)
+            || len > wire::max_content_len(T::BYTES, N, auth)
+        {
+            return Err(WireError::WrongDimension);
+        }
+        if !tag_ok {
+            return Err(WireError::BadTag);
+        }
+        let mut r = CobsReader::new(body);
+        r.take(2)?;
+        let payload = len - 2 - auth.overhead() - 4;
+        let mut de = postcard::Deserializer::from_flavor(Source {
+            cobs: r,
+            left: payload,
+            tmp: [0; 8],
+        });
+        let PayloadOut(msg) =
+            PayloadOut::<T, N>::deserialize(&mut de).map_err(|_| WireError::WrongDimension)?;
+        if de.finalize() != Ok(0) {
+            return Err(WireError::WrongDimension);
+        }
+        if msg.sender as usize >= L {
+            return Err(WireError::UnknownSender);
+        }
+        msg.check_content().map_err(|e| match e {
+            Rejection::NonFinite => WireError::NonFinite,
+            _ => WireError::NotPositiveDefinite,
+        })?;
+        Ok(msg)
+    }
+}
+
+/// The new receiver's verdict equals the reference's, `receive` and
+/// `receive_into` agree, and the drop is counted once.
+fn same_verdict<T: WireScalar, const N: usize>(f: &[u8], key: Option<&[u8; 32]>) {
+    let new_rx = || match key {
+        Some(k) => Receiver::<3>::with_key(Key::new(k)),
+        None => Receiver::<3>::new(),
+    };
+    let want = reference::check::<T, N, 3>(f, key);
+    let mut rx = new_rx();
+    let got = rx.receive::<T, N>(f);
+    match (&want, &got) {
+        (Ok(a), Ok(b)) => assert_bits(a, b),
+        (Err(a), Err(b)) => assert_eq!(a, b, "frame {f:02x?}"),
+        _ => panic!("verdicts differ: reference {want:?}, new {got:?}"),
+    }
+    assert_eq!(rx.drops().total() + rx.accepted(), 1);
+    let mut rx = new_rx();
+    let mut out = wire::blank::<T, N>();
+    let got_into = rx.receive_into::<T, N>(f, &mut out);
+    assert_eq!(got_into.err(), got.as_ref().err().copied());
+    if let Ok(m) = &got {
+        assert_bits(m, &out);
+    }
+}
+
+#[test]
+fn receive_into_and_blank() {
+    let m = message::<f32, 18>(2, 77, 5);
+    let f = frame(&m);
+    let mut rx = Receiver::<3>::new();
+    let mut out = wire::blank::<f32, 18>();
+    assert_eq!(out.sender, 0);
+    assert_eq!(out.epoch, 0);
+    assert!(out.x.iter().chain(out.info.iter()).all(|v| *v == 0.0));
+    assert_eq!(rx.receive_into(&f, &mut out), Ok(()));
+    assert_bits(&m, &out);
+    assert_eq!(rx.accepted(), 1);
+    // Duplicate: refused, counted, `out` still some message.
+    assert_eq!(rx.receive_into(&f, &mut out), Err(WireError::Duplicate));
+    assert_eq!(rx.drops().duplicate, 1);
+    same_verdict::<f32, 18>(&f, None);
+    same_verdict::<f64, 12>(&frame(&message::<f64, 12>(1, u32::MAX, 9)), None);
+    same_verdict::<f32, 18>(&signed(&m, &KEY, 3), Some(&KEY));
+}
+
+/// Crafted frames around every check: the verdict is the reference's.
+#[test]
+fn verdicts_match_reference_on_crafted_frames() {
+    let m = message::<f32, 18>(1, 300, 11);
+    let f = frame(&m);
+    let c = open(&f);
+    let mut cases: Vec<Vec<u8>> = vec![vec![], vec![0], vec![1], vec![1, 0], f.clone()];
+    // Every truncation and one byte more, with and without the delimiter.
+    for k in 0..f.len() {
+        cases.push(f[..k].to_vec());
+    }
+    let mut longer = f.clone();
+    longer.insert(f.len() - 1, 0x11);
+    cases.push(longer);
+    // Short contents, with a wrong and with a right CRC.
+    for k in 0..12 {
+        cases.push(cobs_encode(&c[..k]));
+        cases.push(close(&c[..k]));
+    }
+    // Content edits with a fresh CRC: format, N, sender, varint, lengths.
+    for (at, v) in [
+        (0, 0xD1),
+        (0, 0xD2),
+        (0, 0x00),
+        (1, 17),
+        (1, 0),
+        (2, 3),
+        (2, 255),
+    ] {
+        let mut d = c.clone();
+        d[at] = v;
+        cases.push(close(&d));
+    }
+    for varint in [
+        &[0x80, 0x00][..],
+        &[0xFF, 0xFF, 0xFF, 0xFF, 0x0F],
+        &[0xFF, 0xFF, 0xFF, 0xFF, 0x10],
+        &[0xFF, 0xFF, 0xFF, 0xFF, 0xFF],
+        &[0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0x01],
+    ] {
+        // c = header, sender, varint(300) = 2 bytes, scalars.
+        let mut d = c[..3].to_vec();
+        d.extend_from_slice(varint);
+        d.extend_from_slice(&c[5..]);
+        cases.push(close(&d));
+        for cut in 1..6 {
+            cases.push(close(&d[..d.len() - cut]));
+        }
+        let mut e = d.clone();
+        e.push(0);
+        cases.push(close(&e));
+    }
+    // Non-finite and not positive definite contents.
+    for (at, v) in [(5, [0x00, 0x00, 0xC0, 0x7F]), (5, [0, 0, 0x80, 0xBF])] {
+        let mut d = c.clone();
+        d[at..at + 4].copy_from_slice(&v);
+        cases.push(close(&d));
+        let mut d = c.clone();
+        let k = d.len() - 4;
+        d[k..].copy_from_slice(&v);
+        cases.push(close(&d));
+    }
+    // Zeros everywhere (blocks of one byte), and many long blocks.
+    let zeros = Message::<f32, 18> {
+        sender: 0,
+        epoch: 0,
+        x: SVector::zeros(),
+        info: SMatrix::identity(),
+        trace_p: 1.0,
+    };
+    cases.push(frame(&zeros));
+    for f in &cases {
+        same_verdict::<f32, 18>(f, None);
+        same_verdict::<f32, 18>(f, Some(&KEY));
+    }
+    let s = signed(&m, &KEY, 9);
+    let sc = open(&s);
+    for k in 0..s.len() {
+        same_verdict::<f32, 18>(&s[..k], Some(&KEY));
+    }
+    let body = &sc[..sc.len() - 16];
+    for (at, v) in [(2, 7u8), (4, 0xFF), (body.len() - 1, 0xAA)] {
+        let mut d = body.to_vec();
+        d[at] ^= v;
+        same_verdict::<f32, 18>(&retag(&d, &KEY), Some(&KEY));
+        same_verdict::<f32, 18>(&close(&[&d[..], &sc[sc.len() - 16..]].concat()), Some(&KEY));
+    }
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// Arbitrary bytes, arbitrary contents with a valid CRC, and multi-byte
+    /// edits of valid frames: the same verdict as the reference decoder.
+    #[test]
+    fn verdicts_match_reference(
+        bytes in proptest::collection::vec(any::<u8>(), 0..900),
+        seed in any::<u64>(),
+        epoch in any::<u32>(),
+        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..4),
+        auth in any::<bool>(),
+    ) {
+        let key = if auth { Some(&KEY) } else { None };
+        same_verdict::<f32, 18>(&bytes, key);
+        let mut content = bytes.clone();
+        content.splice(0..0, [0xD0 | auth as u8, 18]);
+        same_verdict::<f32, 18>(&close(&content), key);
+        let m = message::<f32, 18>((seed % 4) as u8, epoch, seed);
+        let f = if auth { signed(&m, &KEY, seed) } else { frame(&m) };
+        let mut c = open(&f);
+        let mut g = f.clone();
+        for (p, x) in &edits {
+            let i = p.index(g.len());
+            g[i] ^= x;
+            let j = p.index(c.len());
+            c[j] ^= x;
+        }
+        same_verdict::<f32, 18>(&g, key);
+        same_verdict::<f32, 18>(&close(&c), key);
+    }
+}

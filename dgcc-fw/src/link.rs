@@ -58,7 +58,14 @@ impl Frame {
         &self,
         rx: &mut wire::Receiver<L>,
     ) -> Result<Message<f32, N>, LinkError> {
-        rx.receive::<f32, N>(&self.bytes[..self.len])
-            .map_err(LinkError::Wire)
+        // `receive_into` a message built in place in the result: no copy
+        // of the 1380-byte message through `map_err`.
+        let mut r = Ok(wire::blank());
+        if let Ok(m) = &mut r
+            && let Err(e) = rx.receive_into::<f32, N>(&self.bytes[..self.len], m)
+        {
+            r = Err(LinkError::Wire(e));
+        }
+        r
     }
 }
