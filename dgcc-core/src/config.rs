@@ -188,7 +188,7 @@ pub struct Params<T> {
     pub mcc_tolerance: T,
     /// Ranges above this are implausible and dropped, m (1e6).
     ///
-    /// **[choice]** not in the spec: a pseudolite or inter-UAV range beyond
+    /// **\[choice\]** not in the spec: a pseudolite or inter-UAV range beyond
     /// 1000 km is a corrupt value, and in `f32` its square would overflow.
     pub max_range_m: T,
     /// Predicted ranges below this are dropped (spec §3 guard), m (1e-3).

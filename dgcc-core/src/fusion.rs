@@ -5,7 +5,9 @@
 //! needs `Y` for its own fusion anyway, so every receiver saves one
 //! inversion per neighbour.
 
-use crate::kernels::{axpy, cholesky, cholesky_solve, col_of, inverse_from_cholesky, symmetrize};
+use crate::kernels::{
+    axpy, cholesky, cholesky_into, cholesky_solve, col_of, invert_cholesky, symmetrize,
+};
 use crate::real::Real;
 use nalgebra::{SMatrix, SVector};
 
@@ -103,21 +105,26 @@ impl<T: Real, const N: usize> Message<T, N> {
             return None;
         }
         let trace_p = p.trace();
-        let mut l = *p;
-        if !cholesky(&mut l) {
+        if trace_p <= T::zero() {
             return None;
         }
-        let info = inverse_from_cholesky(&l);
-        if !(trace_p > T::zero() && crate::kernels::all_finite(info.as_slice())) {
-            return None;
-        }
-        Some(Message {
+        let mut out = Some(Message {
             sender,
             epoch,
             x: *x,
-            info,
+            info: SMatrix::zeros(),
             trace_p,
-        })
+        });
+        if let Some(m) = &mut out {
+            if !cholesky_into(p, &mut m.info) {
+                return None;
+            }
+            invert_cholesky(&mut m.info);
+            if !crate::kernels::all_finite(m.info.as_slice()) {
+                return None;
+            }
+        }
+        out
     }
 
     /// Checks a message's content (not its sender or epoch): finite values,
@@ -134,8 +141,8 @@ impl<T: Real, const N: usize> Message<T, N> {
         }
         // Symmetric by construction on the sender; a received matrix is
         // judged on its upper triangle, as the factorisation reads it.
-        let mut l = self.info;
-        if !cholesky(&mut l) {
+        let mut l = SMatrix::<T, N, N>::zeros();
+        if !cholesky_into(&self.info, &mut l) {
             return Err(Rejection::NotPositiveDefinite);
         }
         Ok(())
@@ -183,10 +190,10 @@ pub(crate) fn fast_ci<'a, T: Real, const N: usize>(
         return None;
     }
     let dx = cholesky_solve(&y, &b);
-    let p = inverse_from_cholesky(&y);
+    invert_cholesky(&mut y);
     let x = own.x + dx;
-    if !(crate::kernels::all_finite(x.as_slice()) && crate::kernels::all_finite(p.as_slice())) {
+    if !(crate::kernels::all_finite(x.as_slice()) && crate::kernels::all_finite(y.as_slice())) {
         return None;
     }
-    Some(Fused { x, p })
+    Some(Fused { x, p: y })
 }

@@ -115,27 +115,24 @@ pub(crate) fn gain<T: Real, const N: usize, const M: usize>(
     m: usize,
 ) -> SMatrix<T, N, M> {
     let mut k = *pht;
+    let ks = k.as_mut_slice();
     // Forward: Y[:, c] = (pht[:, c] - sum_{d<c} L[c, d] Y[:, d]) / L[c, c].
     for c in 0..m {
-        for d in 0..c {
-            let f = -l[(c, d)];
-            let (left, right) = k.as_mut_slice().split_at_mut(c * N);
-            axpy(&mut right[..N], f, &left[d * N..(d + 1) * N]);
-        }
+        let (left, right) = ks.split_at_mut(c * N);
+        let col = &mut right[..N];
+        combine::<T, N>(col, left, 0..c, N, |d| -l[(c, d)]);
         let inv = T::one() / l[(c, c)];
-        for v in col_mut(&mut k, c) {
+        for v in col.iter_mut() {
             *v *= inv;
         }
     }
     // Back: K[:, c] = (Y[:, c] - sum_{d>c} L[d, c] K[:, d]) / L[c, c].
     for c in (0..m).rev() {
-        for d in (c + 1)..m {
-            let f = -l[(d, c)];
-            let (left, right) = k.as_mut_slice().split_at_mut(d * N);
-            axpy(&mut left[c * N..(c + 1) * N], f, &right[..N]);
-        }
+        let (left, right) = ks.split_at_mut((c + 1) * N);
+        let col = &mut left[c * N..];
+        combine::<T, N>(col, right, 0..(m - c - 1), N, |e| -l[(c + 1 + e, c)]);
         let inv = T::one() / l[(c, c)];
-        for v in col_mut(&mut k, c) {
+        for v in col.iter_mut() {
             *v *= inv;
         }
     }
@@ -156,35 +153,100 @@ pub(crate) fn joseph<T: Real, const N: usize, const M: usize>(
     k: &SMatrix<T, N, M>,
     r: &SMatrix<T, M, M>,
     rows: &Rows<T, M>,
-) -> SMatrix<T, N, N> {
+    out: &mut SMatrix<T, N, N>,
+) {
     let m = rows.m;
-    // X[:, b] = P[:, b] - sum_c pht[b, c] K[:, c]
-    let mut x = *p;
-    for b in 0..N {
-        for c in 0..m {
-            axpy(col_mut(&mut x, b), -pht[(b, c)], col_of(k, c));
+    let ks = k.as_slice();
+    // X[:, b] = P[:, b] - sum_c pht[b, c] K[:, c], written into `out`.
+    {
+        let (ps, xs) = (p.as_slice(), out.as_mut_slice());
+        for b in 0..N {
+            let col = &mut xs[b * N..(b + 1) * N];
+            col.copy_from_slice(&ps[b * N..(b + 1) * N]);
+            combine::<T, N>(col, ks, 0..m, N, |c| -pht[(b, c)]);
         }
     }
     // G[:, c] = sum_d R[d, c] K[:, d] - (X H^T)[:, c]
-    let mut g = xht(&x, rows);
-    for c in 0..m {
-        let gc = col_mut(&mut g, c);
-        for v in gc.iter_mut() {
-            *v = -*v;
-        }
-        for d in 0..m {
-            axpy(gc, r[(d, c)], col_of(k, d));
+    let mut g = xht(out, rows);
+    {
+        let gs = g.as_mut_slice();
+        for c in 0..m {
+            let gc = &mut gs[c * N..(c + 1) * N];
+            for v in gc.iter_mut() {
+                *v = -*v;
+            }
+            combine::<T, N>(gc, ks, 0..m, N, |d| r[(d, c)]);
         }
     }
     // Upper triangle: P+[0..=b, b] = X[0..=b, b] + sum_c K[b, c] G[0..=b, c]
-    for b in 0..N {
-        for c in 0..m {
-            let s = k[(b, c)];
-            axpy(&mut col_mut(&mut x, b)[..=b], s, &col_of(&g, c)[..=b]);
+    // (whole row chunks: the rows below the diagonal that a chunk also
+    // covers are overwritten by the mirror).
+    {
+        let (gs, xs) = (g.as_slice(), out.as_mut_slice());
+        for b in 0..N {
+            let col = &mut xs[b * N..b * N + chunk_end::<N>(b + 1)];
+            combine::<T, N>(col, gs, 0..m, N, |c| k[(b, c)]);
         }
     }
-    mirror_upper(&mut x);
-    x
+    mirror_upper(out);
+}
+
+/// Rows of the register chunks of [`combine`]. The state dimension
+/// `N = 6 L` is a multiple of it, which the chunked kernels require
+/// (checked at compile time).
+const CHUNK: usize = 6;
+
+/// The end of the chunks of [`combine`] that cover rows `0..n`.
+#[inline(always)]
+fn chunk_end<const N: usize>(n: usize) -> usize {
+    (n.div_ceil(CHUNK) * CHUNK).min(N)
+}
+
+/// `acc + sum_{c in cols} f(c) xs[c * stride + r0..][..CHUNK]`: one chunk
+/// of rows whose partial sums stay in registers across the whole sum (one
+/// load and one multiply-add per term), terms in the order of `cols`.
+#[inline(always)]
+fn chunk_sum<T: Real>(
+    xs: &[T],
+    stride: usize,
+    mut acc: [T; CHUNK],
+    r0: usize,
+    cols: core::ops::Range<usize>,
+    f: impl Fn(usize) -> T,
+) -> [T; CHUNK] {
+    for c in cols {
+        let a = f(c);
+        let x = &xs[c * stride + r0..c * stride + r0 + CHUNK];
+        for i in 0..CHUNK {
+            acc[i] += a * x[i];
+        }
+    }
+    acc
+}
+
+/// `y += sum_{c in cols} f(c) x_c` with `x_c = xs[c * stride..][..y.len()]`,
+/// by chunks of [`CHUNK`] rows ([`chunk_sum`]); `y.len()` is a multiple of
+/// [`CHUNK`] (a trailing partial chunk is left untouched).
+#[inline(always)]
+pub(crate) fn combine<T: Real, const N: usize>(
+    y: &mut [T],
+    xs: &[T],
+    cols: core::ops::Range<usize>,
+    stride: usize,
+    f: impl Fn(usize) -> T,
+) {
+    const {
+        assert!(
+            N.is_multiple_of(CHUNK) && N > 0,
+            "dgcc-core: N must be a multiple of 6"
+        )
+    };
+    for (q, yc) in y.chunks_exact_mut(CHUNK).enumerate() {
+        let mut acc = [T::zero(); CHUNK];
+        acc.copy_from_slice(yc);
+        let acc = chunk_sum(xs, stride, acc, q * CHUNK, cols.clone(), &f);
+        yc.copy_from_slice(&acc);
+    }
 }
 
 /// Column `c` of a column-major matrix.
@@ -274,90 +336,184 @@ fn dot<T: Real>(a: &[T], b: &[T]) -> T {
 
 /// Copies the upper triangle onto the lower one.
 pub(crate) fn mirror_upper<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) {
-    for b in 0..N {
-        for i in (b + 1)..N {
-            a[(i, b)] = a[(b, i)];
-        }
-    }
+    mirror_slice::<T, N>(a.as_mut_slice());
 }
 
-/// In-place upper Cholesky factor `U` (`A = U^T U`) of a symmetric `N x N`
-/// matrix, reading its upper triangle; the strict lower triangle is zeroed.
-/// `false` (and `a` garbage) if a pivot is not finite and positive, i.e.
-/// `A` is not positive definite to working precision or holds a NaN.
-/// Column-by-column (Cholesky-Crout): every inner loop is a dot product of
-/// two contiguous column prefixes of the column-major storage.
+/// In-place lower Cholesky factor `L` (`A = L L^T`) of a symmetric `N x N`
+/// matrix, reading its upper triangle (a received matrix is judged on the
+/// triangle the factorisation reads); `L` is written into the lower
+/// triangle and the diagonal, the strict upper triangle is left garbage (no
+/// consumer of the factor reads it). `false` (and `a` garbage) if a pivot
+/// is not finite and positive, i.e. `A` is not positive definite to working
+/// precision or holds a NaN (a success therefore implies a finite upper
+/// triangle: every entry reaches a later pivot).
 pub(crate) fn cholesky<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) -> bool {
-    let s = a.as_mut_slice();
+    cholesky_impl::<T, N>(None, a.as_mut_slice())
+}
+
+/// [`cholesky`] of `a` into `l` (`a` untouched).
+pub(crate) fn cholesky_into<T: Real, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    l: &mut SMatrix<T, N, N>,
+) -> bool {
+    cholesky_impl::<T, N>(Some(a.as_slice()), l.as_mut_slice())
+}
+
+/// Left-looking, column by column: `L[j.., j] = (A[j, j..]^T - sum_{k<j}
+/// L[j, k] L[j.., k]) / L[j, j]`, the sum by register chunks of rows
+/// ([`chunk_sum`]) over contiguous columns of `L`. Column `j` of the input's
+/// upper triangle is read before any of it is overwritten (in place: `L`
+/// fills rows `>= j` of column `j` only).
+fn cholesky_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) -> bool {
+    const {
+        assert!(
+            N.is_multiple_of(CHUNK) && N > 0,
+            "dgcc-core: N must be a multiple of 6"
+        )
+    };
+    let s = &mut s[..N * N];
     for j in 0..N {
-        let (before, rest) = s.split_at_mut(j * N);
-        let cj = &mut rest[..N];
-        for i in 0..j {
-            let ci = &before[i * N..i * N + N];
-            cj[i] = (cj[i] - dot(&ci[..i], &cj[..i])) / ci[i];
+        let mut col = [T::zero(); N];
+        let mut r0 = (j / CHUNK) * CHUNK;
+        while r0 < N {
+            let mut init = [T::zero(); CHUNK];
+            {
+                let a: &[T] = match src {
+                    Some(a) => a,
+                    None => s,
+                };
+                for (i, v) in init.iter_mut().enumerate() {
+                    let r = r0 + i;
+                    if r >= j {
+                        *v = a[r * N + j];
+                    }
+                }
+            }
+            let acc = chunk_sum(s, N, init, r0, 0..j, |k| -s[k * N + j]);
+            col[r0..r0 + CHUNK].copy_from_slice(&acc);
+            r0 += CHUNK;
         }
-        let d = cj[j] - dot(&cj[..j], &cj[..j]);
+        let d = col[j];
         if !(d.finite() && d > T::zero()) {
             return false;
         }
-        cj[j] = d.sqrt();
-        for v in &mut cj[j + 1..] {
-            *v = T::zero();
+        let d = d.sqrt();
+        let out = &mut s[j * N + j..(j + 1) * N];
+        out[0] = d;
+        for (o, c) in out[1..].iter_mut().zip(&col[j + 1..]) {
+            *o = *c / d;
         }
     }
     true
 }
 
-/// `A^-1` from the factor `U` of [`cholesky`]: `V = U^-1` column by column
-/// (back substitution by contiguous column updates), then `A^-1 = V V^T`
-/// as a sum of outer products of `V`'s columns (upper triangle, mirrored).
+/// `A^-1` from the factor `L` of [`cholesky`] (its lower triangle), into
+/// `out` (fully written, symmetric).
 pub(crate) fn inverse_from_cholesky<T: Real, const N: usize>(
     u: &SMatrix<T, N, N>,
-) -> SMatrix<T, N, N> {
-    let us = u.as_slice();
-    let mut v = SMatrix::<T, N, N>::zeros();
-    {
-        let vs = v.as_mut_slice();
-        for j in 0..N {
-            let col = &mut vs[j * N..(j + 1) * N];
-            col[j] = T::one();
-            for k in (0..=j).rev() {
-                let x = col[k] / us[k * N + k];
-                col[k] = x;
-                axpy(&mut col[..k], -x, &us[k * N..k * N + k]);
-            }
-        }
-    }
-    let vs = v.as_slice();
-    let mut y = SMatrix::<T, N, N>::zeros();
-    {
-        let ys = y.as_mut_slice();
-        for k in 0..N {
-            let vk = &vs[k * N..k * N + k + 1];
-            for b in 0..=k {
-                axpy(&mut ys[b * N..b * N + b + 1], vk[b], &vk[..=b]);
-            }
-        }
-    }
-    mirror_upper(&mut y);
-    y
+    out: &mut SMatrix<T, N, N>,
+) {
+    inverse_impl::<T, N>(Some(u.as_slice()), out.as_mut_slice());
 }
 
-/// Solves `U^T U x = b` with the factor of [`cholesky`].
+/// [`inverse_from_cholesky`] in place: `a` holds `L` in its lower triangle
+/// and becomes `A^-1`.
+pub(crate) fn invert_cholesky<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) {
+    inverse_impl::<T, N>(None, a.as_mut_slice());
+}
+
+/// `A^-1 = V V^T` with the upper triangular `V = L^-T = U^-1` (`U = L^T`), both by column
+/// combinations in register chunks ([`chunk_sum`]): `V[:, j] = (e_j -
+/// sum_{k<j} U[k, j] V[:, k]) / U[j, j]` into the upper triangle of `s`
+/// (its strict lower triangle zeroed first), then `A^-1[:, j] = sum_{k>=j}
+/// V[j, k] V[:, k]` (rows `0..=j`) over column `j` of `V`, which no later
+/// column needs, and mirrored. `L` is read from `src`; in place, it is
+/// first moved into the upper triangle as `U` (column `j` of `U` is then read
+/// before `V[:, j]` replaces it).
+fn inverse_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) {
+    const {
+        assert!(
+            N.is_multiple_of(CHUNK) && N > 0,
+            "dgcc-core: N must be a multiple of 6"
+        )
+    };
+    let s = &mut s[..N * N];
+    for b in 0..N {
+        let (left, right) = s.split_at_mut((b + 1) * N);
+        let col = &mut left[b * N + b + 1..];
+        for (e, v) in col.iter_mut().enumerate() {
+            if src.is_none() {
+                right[e * N + b] = *v;
+            }
+            *v = T::zero();
+        }
+    }
+    for j in 0..N {
+        let mut u = [T::zero(); N];
+        match src {
+            // U[k, j] = L[j, k]
+            Some(l) => {
+                for (k, v) in u[..=j].iter_mut().enumerate() {
+                    *v = l[k * N + j];
+                }
+            }
+            None => u[..=j].copy_from_slice(&s[j * N..j * N + j + 1]),
+        }
+        let inv = T::one() / u[j];
+        let mut r0 = 0;
+        while r0 <= j {
+            let mut init = [T::zero(); CHUNK];
+            if j < r0 + CHUNK {
+                init[j - r0] = T::one();
+            }
+            let acc = chunk_sum(s, N, init, r0, r0..j, |k| -u[k]);
+            for (d, a) in s[j * N + r0..j * N + r0 + CHUNK].iter_mut().zip(acc) {
+                *d = a * inv;
+            }
+            r0 += CHUNK;
+        }
+    }
+    for j in 0..N {
+        let mut r0 = 0;
+        while r0 <= j {
+            let acc = chunk_sum(s, N, [T::zero(); CHUNK], r0, j..N, |k| s[k * N + j]);
+            s[j * N + r0..j * N + r0 + CHUNK].copy_from_slice(&acc);
+            r0 += CHUNK;
+        }
+    }
+    mirror_slice::<T, N>(s);
+}
+
+/// Copies the upper triangle onto the lower one (column-major `N x N`).
+#[inline(always)]
+fn mirror_slice<T: Real, const N: usize>(s: &mut [T]) {
+    let s = &mut s[..N * N];
+    for b in 0..N {
+        let (left, right) = s.split_at_mut((b + 1) * N);
+        let col = &mut left[b * N + b + 1..];
+        for (e, v) in col.iter_mut().enumerate() {
+            *v = right[e * N + b];
+        }
+    }
+}
+
+/// Solves `L L^T x = b` with the factor of [`cholesky`] (its lower
+/// triangle): forward by contiguous column updates, back by dot products
+/// with contiguous columns.
 pub(crate) fn cholesky_solve<T: Real, const N: usize>(
-    u: &SMatrix<T, N, N>,
+    l: &SMatrix<T, N, N>,
     b: &SVector<T, N>,
 ) -> SVector<T, N> {
-    let us = u.as_slice();
+    let ls = l.as_slice();
     let mut x = *b;
     let xs = x.as_mut_slice();
     for j in 0..N {
-        xs[j] = (xs[j] - dot(&us[j * N..j * N + j], &xs[..j])) / us[j * N + j];
+        let v = xs[j] / ls[j * N + j];
+        xs[j] = v;
+        axpy(&mut xs[j + 1..], -v, &ls[j * N + j + 1..(j + 1) * N]);
     }
     for j in (0..N).rev() {
-        let v = xs[j] / us[j * N + j];
-        xs[j] = v;
-        axpy(&mut xs[..j], -v, &us[j * N..j * N + j]);
+        xs[j] = (xs[j] - dot(&ls[j * N + j + 1..(j + 1) * N], &xs[j + 1..])) / ls[j * N + j];
     }
     x
 }

@@ -144,7 +144,7 @@ pub struct Node<T, const L: usize, const N: usize, const B: usize, const M: usiz
     site: Site<T, B>,
     x: SVector<T, N>,
     p: SMatrix<T, N, N>,
-    /// Upper Cholesky factor of `p` after [`Node::update`] (valid while
+    /// Lower Cholesky factor of `p` after [`Node::update`] (valid while
     /// `phase == Updated && factor_ok`): the SPD check of the posterior and
     /// the first half of the inversion the own message needs.
     factor: SMatrix<T, N, N>,
@@ -311,48 +311,55 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         let proj = Projection::new(&self.p, &rows);
         let r0 = noise::structured(&rows, p.s0_uu(), p.s0_ub());
         let mut steps: (Option<GroupStep<T>>, Option<GroupStep<T>>) = (None, None);
-        let result: Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason> = match self
-            .variant
-            .local
-        {
-            LocalUpdate::Kalman => {
-                let r = match self.variant.noise {
-                    NoiseModel::Fixed => Some(r0),
-                    NoiseModel::Unified { compensate } => {
-                        let sums = Self::sums(&rows, &proj);
-                        self.adaptive
-                            .step_unified(&sums, compensate, p)
-                            .map(|step| {
-                                steps = (Some(step), Some(step));
-                                noise::uniform(rows.len(), step.var)
-                            })
+        // The posterior covariance (the prior stays in `self.p` until the
+        // posterior passes its SPD check).
+        let mut p_new = SMatrix::<T, N, N>::zeros();
+        let result: Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason> =
+            match self.variant.local {
+                LocalUpdate::Kalman => {
+                    let r = match self.variant.noise {
+                        NoiseModel::Fixed => Some(r0),
+                        NoiseModel::Unified { compensate } => {
+                            let sums = Self::sums(&rows, &proj);
+                            self.adaptive
+                                .step_unified(&sums, compensate, p)
+                                .map(|step| {
+                                    steps = (Some(step), Some(step));
+                                    noise::uniform(rows.len(), step.var)
+                                })
+                        }
+                        NoiseModel::Grouped { compensate } => {
+                            let sums = Self::sums(&rows, &proj);
+                            self.adaptive
+                                .step_grouped(&sums, compensate, p)
+                                .map(|(uu, ub)| {
+                                    steps = (uu, ub);
+                                    let var_uu = uu.map_or(p.s0_uu(), |s| s.var);
+                                    let var_ub = ub.map_or(p.s0_ub(), |s| s.var);
+                                    noise::structured(&rows, var_uu, var_ub)
+                                })
+                        }
+                    };
+                    match r {
+                        Some(r) => update::kalman(&self.p, &proj, &rows, &r, &mut p_new)
+                            .map(|post| (post, None)),
+                        None => Err(SkipReason::NonFinite),
                     }
-                    NoiseModel::Grouped { compensate } => {
-                        let sums = Self::sums(&rows, &proj);
-                        self.adaptive
-                            .step_grouped(&sums, compensate, p)
-                            .map(|(uu, ub)| {
-                                steps = (uu, ub);
-                                let var_uu = uu.map_or(p.s0_uu(), |s| s.var);
-                                let var_ub = ub.map_or(p.s0_ub(), |s| s.var);
-                                noise::structured(&rows, var_uu, var_ub)
-                            })
-                    }
-                };
-                match r {
-                    Some(r) => update::kalman(&self.p, &proj, &rows, &r).map(|post| (post, None)),
-                    None => Err(SkipReason::NonFinite),
                 }
-            }
-            LocalUpdate::VariationalBayes => {
-                update::variational_bayes(&self.p, &rows, &r0, &mut self.vb, &self.params)
-                    .map(|(post, it)| (post, Some(it)))
-            }
-            LocalUpdate::Correntropy => {
-                update::correntropy(&self.p, &proj, &rows, &r0, &self.params)
-                    .map(|(post, it)| (post, Some(it)))
-            }
-        };
+                LocalUpdate::VariationalBayes => update::variational_bayes(
+                    &self.p,
+                    &rows,
+                    &r0,
+                    &mut self.vb,
+                    &self.params,
+                    &mut p_new,
+                )
+                .map(|(post, it)| (post, Some(it))),
+                LocalUpdate::Correntropy => {
+                    update::correntropy(&self.p, &proj, &rows, &r0, &self.params, &mut p_new)
+                        .map(|(post, it)| (post, Some(it)))
+                }
+            };
         let compensated = matches!(
             self.variant.noise,
             NoiseModel::Unified { compensate: true } | NoiseModel::Grouped { compensate: true }
@@ -380,9 +387,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         // never fuses). A posterior that fails is discarded: the prior takes
         // its place, which is the spec's fallback, reported as a skip.
         let result = result.and_then(|(post, it)| {
-            let mut l = post.p;
-            if crate::kernels::cholesky(&mut l) {
-                self.factor = l;
+            if crate::kernels::cholesky_into(&p_new, &mut self.factor) {
                 Ok((post, it))
             } else {
                 Err(SkipReason::PosteriorNotPositiveDefinite)
@@ -391,7 +396,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         match result {
             Ok((post, iterations)) => {
                 self.x += post.dx;
-                self.p = post.p;
+                self.p = p_new;
                 self.factor_ok = true;
                 report.outcome = UpdateOutcome::Updated;
                 report.iterations = iterations;
@@ -421,8 +426,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
 
     /// Factorises the (unchanged) prior after a skipped update.
     fn refactor(&mut self) {
-        self.factor = self.p;
-        self.factor_ok = crate::kernels::cholesky(&mut self.factor);
+        self.factor_ok = crate::kernels::cholesky_into(&self.p, &mut self.factor);
     }
 
     /// The own term of the fusion: `Y = P^-1` from the update's factor.
@@ -430,15 +434,24 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         if !self.factor_ok {
             return None;
         }
-        let info = crate::kernels::inverse_from_cholesky(&self.factor);
         let trace_p = self.p.trace();
-        (crate::kernels::all_finite(info.as_slice()) && trace_p.finite()).then_some(Message {
+        if !trace_p.finite() {
+            return None;
+        }
+        let mut out = Some(Message {
             sender: self.id as u8,
             epoch: self.epoch,
             x: self.x,
-            info,
+            info: SMatrix::zeros(),
             trace_p,
-        })
+        });
+        if let Some(m) = &mut out {
+            crate::kernels::inverse_from_cholesky(&self.factor, &mut m.info);
+            if !crate::kernels::all_finite(m.info.as_slice()) {
+                return None;
+            }
+        }
+        out
     }
 
     /// The node's own message of this epoch, recognised by sender, epoch,

@@ -26,11 +26,11 @@ pub enum SkipReason {
     PosteriorNotPositiveDefinite,
 }
 
-/// A posterior in error-state form.
+/// A posterior in error-state form (its covariance is written into the
+/// caller's buffer).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Posterior<T, const N: usize, const M: usize> {
     pub dx: SVector<T, N>,
-    pub p: SMatrix<T, N, N>,
     /// The R the (last) gain used; its leading block.
     pub r: SMatrix<T, M, M>,
 }
@@ -89,12 +89,14 @@ fn finite_posterior<T: Real, const N: usize>(dx: &SVector<T, N>, p: &SMatrix<T, 
 }
 
 /// Spec §5: `S = H P H^T + R`, `K = P H^T S^-1` by Cholesky, `dx = K z`,
-/// Joseph form. `proj` must be of `p`.
+/// Joseph form (the posterior covariance into `p_new`, garbage on an
+/// error). `proj` must be of `p`.
 pub(crate) fn kalman<T: Real, const N: usize, const M: usize>(
     p: &SMatrix<T, N, N>,
     proj: &Projection<T, N, M>,
     rows: &Rows<T, M>,
     r: &SMatrix<T, M, M>,
+    p_new: &mut SMatrix<T, N, N>,
 ) -> Result<Posterior<T, N, M>, SkipReason> {
     let m = rows.m;
     if m == 0 {
@@ -103,15 +105,11 @@ pub(crate) fn kalman<T: Real, const N: usize, const M: usize>(
     let l = factor_s(&proj.hph, r, m).ok_or(SkipReason::InnovationNotPositiveDefinite)?;
     let k = gain(&proj.pht, &l, m);
     let dx = dx_of(&k, &rows.z, m);
-    let p_new = joseph(p, &proj.pht, &k, r, rows);
-    if !finite_posterior(&dx, &p_new) {
+    joseph(p, &proj.pht, &k, r, rows, p_new);
+    if !finite_posterior(&dx, p_new) {
         return Err(SkipReason::NonFinite);
     }
-    Ok(Posterior {
-        dx,
-        p: p_new,
-        r: *r,
-    })
+    Ok(Posterior { dx, r: *r })
 }
 
 /// The layout of an observation set for VBAKF's statistics: peers, the
@@ -181,13 +179,15 @@ pub struct Iterations {
 
 /// Appendix A: Huang et al. 2018, error-state form, `N = params.vb_iterations`.
 /// `r0` is the structured a-priori R of the epoch's rows. On failure the
-/// statistics are left as they were.
+/// statistics are left as they were. The posterior covariance goes into
+/// `pk` (garbage on an error).
 pub(crate) fn variational_bayes<T: Real, const N: usize, const M: usize>(
     p_prior: &SMatrix<T, N, N>,
     rows: &Rows<T, M>,
     r0: &SMatrix<T, M, M>,
     state: &mut VbState<T, M>,
     params: &Params<T>,
+    pk: &mut SMatrix<T, N, N>,
 ) -> Result<(Posterior<T, N, M>, Iterations), SkipReason> {
     let m = rows.m;
     if m == 0 {
@@ -212,17 +212,17 @@ pub(crate) fn variational_bayes<T: Real, const N: usize, const M: usize>(
     let u_den = one / (u - mf - one);
 
     let mut dx = SVector::<T, N>::zeros();
-    let mut pk = *p_prior;
+    *pk = *p_prior;
     let mut u_mat = u_hat_mat;
     let mut r_tilde = SMatrix::<T, M, M>::zeros();
     let iterations = params.vb_iterations;
     for _ in 0..iterations {
         // P~ = (T^ + Pk + dx dx^T) / (t - n - 1)
-        let mut p_tilde = (t_hat_mat + pk + dx * dx.transpose()) * t_den;
+        let mut p_tilde = (t_hat_mat + *pk + dx * dx.transpose()) * t_den;
         symmetrize(&mut p_tilde);
         // U = U^ + e e^T + H Pk H^T, e = z - H dx
         let hdx = h_vec(rows, &dx);
-        let hpkh = h_cols(rows, &xht(&pk, rows));
+        let hpkh = h_cols(rows, &xht(pk, rows));
         for j in 0..m {
             for i in 0..m {
                 let ei = rows.z[i] - hdx[i];
@@ -240,8 +240,8 @@ pub(crate) fn variational_bayes<T: Real, const N: usize, const M: usize>(
             factor_s(&proj.hph, &r_tilde, m).ok_or(SkipReason::InnovationNotPositiveDefinite)?;
         let k = gain(&proj.pht, &l, m);
         dx = dx_of(&k, &rows.z, m);
-        pk = joseph(&p_tilde, &proj.pht, &k, &r_tilde, rows);
-        if !finite_posterior(&dx, &pk) {
+        joseph(&p_tilde, &proj.pht, &k, &r_tilde, rows, pk);
+        if !finite_posterior(&dx, pk) {
             return Err(SkipReason::NonFinite);
         }
     }
@@ -249,11 +249,7 @@ pub(crate) fn variational_bayes<T: Real, const N: usize, const M: usize>(
     state.big_u = u_mat;
     state.layout = Some(layout);
     Ok((
-        Posterior {
-            dx,
-            p: pk,
-            r: r_tilde,
-        },
+        Posterior { dx, r: r_tilde },
         Iterations {
             count: iterations,
             converged: false,
@@ -262,13 +258,15 @@ pub(crate) fn variational_bayes<T: Real, const N: usize, const M: usize>(
 }
 
 /// Appendix B: Chen et al. 2017, error-state form. `proj` is of `p_prior`,
-/// `r_nominal` the structured nominal R.
+/// `r_nominal` the structured nominal R. The posterior covariance goes into
+/// `p_new` (garbage on an error).
 pub(crate) fn correntropy<T: Real, const N: usize, const M: usize>(
     p_prior: &SMatrix<T, N, N>,
     proj: &Projection<T, N, M>,
     rows: &Rows<T, M>,
     r_nominal: &SMatrix<T, M, M>,
     params: &Params<T>,
+    p_new: &mut SMatrix<T, N, N>,
 ) -> Result<(Posterior<T, N, M>, Iterations), SkipReason> {
     let m = rows.m;
     if m == 0 {
@@ -358,16 +356,12 @@ pub(crate) fn correntropy<T: Real, const N: usize, const M: usize>(
             break;
         }
     }
-    let p_new = joseph(p_prior, &proj.pht, &k, r_nominal, rows);
-    if !finite_posterior(&dx, &p_new) {
+    joseph(p_prior, &proj.pht, &k, r_nominal, rows, p_new);
+    if !finite_posterior(&dx, p_new) {
         return Err(SkipReason::NonFinite);
     }
     Ok((
-        Posterior {
-            dx,
-            p: p_new,
-            r: r_tilde,
-        },
+        Posterior { dx, r: r_tilde },
         Iterations { count, converged },
     ))
 }
