@@ -31,7 +31,9 @@ fn main() {
     println!("cargo:rerun-if-changed=build.rs");
 
     println!("cargo::rustc-check-cfg=cfg(thumb1_only)");
-    println!("cargo::rustc-check-cfg=cfg(dgcc_board, values(\"an385\", \"an386\", \"an505\", \"microbit\"))");
+    println!(
+        "cargo::rustc-check-cfg=cfg(dgcc_board, values(\"an385\", \"an386\", \"an505\", \"microbit\"))"
+    );
     println!("cargo:rustc-cfg=dgcc_board=\"{board}\"");
     if target.starts_with("thumbv6m") || target.starts_with("thumbv8m.base") {
         println!("cargo:rustc-cfg=thumb1_only");

@@ -149,6 +149,84 @@ impl<T: Real, const N: usize> Message<T, N> {
     }
 }
 
+/// A message whose content passed [`Message::check_content`] (finite
+/// values, positive trace, positive definite information matrix), or an
+/// empty slot whose sender (255) no swarm has, which fusion refuses. Only
+/// [`Checked::new`], the wire receiver and the node's own
+/// [`crate::Node::checked_message`] make one, so
+/// [`crate::Node::fuse_checked`] does not factorise it again.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Checked<T, const N: usize>(Message<T, N>);
+
+impl<T: Real, const N: usize> Checked<T, N> {
+    /// Checks the content of `m`.
+    pub fn new(m: Message<T, N>) -> Result<Self, Rejection> {
+        m.check_content()?;
+        Ok(Checked(m))
+    }
+
+    /// For messages this crate has just checked or formed from a successful factorisation.
+    pub(crate) fn trusted(m: Message<T, N>) -> Self {
+        Checked(m)
+    }
+
+    /// A slot to decode into (the wire receiver), invalid until filled:
+    /// its sender (255) is refused by fusion.
+    pub fn empty() -> Self {
+        Checked(Message {
+            sender: u8::MAX,
+            epoch: 0,
+            x: SVector::zeros(),
+            info: SMatrix::zeros(),
+            trace_p: T::zero(),
+        })
+    }
+
+    /// The message to decode into; the caller restores the invariant
+    /// (content checked, or sender 255).
+    pub(crate) fn slot(&mut self) -> &mut Message<T, N> {
+        &mut self.0
+    }
+
+    /// The message.
+    pub fn message(&self) -> &Message<T, N> {
+        &self.0
+    }
+
+    /// The message, by value.
+    pub fn into_message(self) -> Message<T, N> {
+        self.0
+    }
+}
+
+/// What fusion takes: a plain [`Message`] (its content is checked on
+/// arrival, [`crate::Node::fuse`]) or a [`Checked`] one
+/// ([`crate::Node::fuse_checked`]).
+pub trait Incoming<T, const N: usize> {
+    /// The message.
+    fn incoming(&self) -> &Message<T, N>;
+    /// Its content was already checked.
+    fn content_checked(&self) -> bool;
+}
+
+impl<T: Real, const N: usize> Incoming<T, N> for Message<T, N> {
+    fn incoming(&self) -> &Message<T, N> {
+        self
+    }
+    fn content_checked(&self) -> bool {
+        false
+    }
+}
+
+impl<T: Real, const N: usize> Incoming<T, N> for Checked<T, N> {
+    fn incoming(&self) -> &Message<T, N> {
+        &self.0
+    }
+    fn content_checked(&self) -> bool {
+        true
+    }
+}
+
 /// The outcome of [`fast_ci`].
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Fused<T, const N: usize> {

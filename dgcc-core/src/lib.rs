@@ -61,7 +61,7 @@ pub mod wire;
 
 pub use config::{Algorithm, LocalUpdate, MAX_ITERATIONS, NoiseModel, Params, Variant};
 pub use error::{ConfigError, Error};
-pub use fusion::{Message, Rejection, Rejections};
+pub use fusion::{Checked, Incoming, Message, Rejection, Rejections};
 pub use node::{
     Estimate, FuseOutcome, FuseReport, GroupReport, Kinematic, Node, PredictReport, UpdateOutcome,
     UpdateReport,

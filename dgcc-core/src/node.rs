@@ -9,7 +9,7 @@ use crate::adaptive::{Adaptive, GroupStep, Sums};
 use crate::config::{Algorithm, LocalUpdate, NoiseModel, Params, Variant};
 use crate::error::Error;
 use crate::fmt::{alert, trace};
-use crate::fusion::{Message, Rejection, Rejections, fast_ci};
+use crate::fusion::{Checked, Incoming, Message, Rejection, Rejections, fast_ci};
 use crate::motion;
 use crate::noise;
 use crate::observation::{self, Guards, LinkReport, UbRange, UuRange};
@@ -476,7 +476,17 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         }
     }
 
-    fn check(&self, msg: &Message<T, N>) -> Result<(), Rejection> {
+    /// Sender and epoch of a received message (its content is checked after).
+    /// [`Node::message`] as a [`Checked`] message: the node formed it from
+    /// its own successful factorisation, so its content needs no check.
+    pub fn checked_message(&self) -> Option<Checked<T, N>> {
+        match self.phase {
+            Phase::Updated => self.own_message().map(Checked::trusted),
+            _ => None,
+        }
+    }
+
+    fn check_header(&self, msg: &Message<T, N>) -> Result<(), Rejection> {
         if msg.sender as usize >= L {
             return Err(Rejection::UnknownSender);
         }
@@ -491,15 +501,27 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             // is not that posterior is a second copy of its own term.
             return Err(Rejection::Duplicate);
         }
-        msg.check_content()
+        Ok(())
     }
 
     /// Fast CI over the messages of this epoch that arrived (spec §6), in
     /// any order. The own term is the node's own posterior: passing its own
     /// message (from [`Node::message`]) among them saves one inversion.
     /// Late, future, duplicate, unknown, non-finite and non-positive-definite
-    /// messages are counted and not fused. Must follow [`Node::update`].
+    /// messages are counted and not fused; the content of every message
+    /// (finite, positive definite) is checked here. Must follow [`Node::update`].
     pub fn fuse(&mut self, messages: &[Message<T, N>]) -> Result<FuseReport<T, L>, Error> {
+        self.fuse_incoming(messages)
+    }
+
+    /// [`Node::fuse`] over [`Checked`] messages (from the wire receiver,
+    /// which checked their content on decoding, or from
+    /// [`Node::checked_message`]): their content is not factorised again.
+    pub fn fuse_checked(&mut self, messages: &[Checked<T, N>]) -> Result<FuseReport<T, L>, Error> {
+        self.fuse_incoming(messages)
+    }
+
+    fn fuse_incoming<I: Incoming<T, N>>(&mut self, messages: &[I]) -> Result<FuseReport<T, L>, Error> {
         if self.phase != Phase::Updated {
             return Err(Error::OutOfOrder);
         }
@@ -514,26 +536,30 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         }
         let mut own_idx = None;
         let mut by_sender: [Option<usize>; L] = [None; L];
-        for (idx, msg) in messages.iter().enumerate() {
+        for (idx, incoming) in messages.iter().enumerate() {
+            let msg = incoming.incoming();
             if own_idx.is_none() && self.is_own(msg) {
                 own_idx = Some(idx);
                 continue;
             }
-            match self.check(msg) {
-                Err(r) => report.rejected.count(r),
-                Ok(()) => {
-                    let slot = &mut by_sender[msg.sender as usize];
-                    if slot.is_some() {
-                        report.rejected.count(Rejection::Duplicate);
-                    } else {
-                        *slot = Some(idx);
-                    }
+            // Cheap checks first: a late or duplicate message is not factorised.
+            let verdict = self.check_header(msg).and_then(|()| {
+                if by_sender[msg.sender as usize].is_some() {
+                    Err(Rejection::Duplicate)
+                } else if incoming.content_checked() {
+                    Ok(())
+                } else {
+                    msg.check_content()
                 }
+            });
+            match verdict {
+                Err(r) => report.rejected.count(r),
+                Ok(()) => by_sender[msg.sender as usize] = Some(idx),
             }
         }
         let computed;
         let own: &Message<T, N> = match own_idx {
-            Some(i) => &messages[i],
+            Some(i) => messages[i].incoming(),
             None => match self.own_message() {
                 Some(m) => {
                     computed = m;
@@ -545,7 +571,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 }
             },
         };
-        let others = by_sender.iter().filter_map(|i| i.map(|i| &messages[i]));
+        let others = by_sender.iter().filter_map(|i| i.map(|i| messages[i].incoming()));
         match fast_ci(own, others, |j, w| {
             if let Some(slot) = report.weights.get_mut(j) {
                 *slot = w;

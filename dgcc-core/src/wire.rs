@@ -123,7 +123,7 @@
 //! distribution). Frames are authenticated, not encrypted: positions are
 //! readable.
 
-use crate::fusion::{Message, Rejection};
+use crate::fusion::{Checked, Message, Rejection};
 use crate::real::Real;
 use core::fmt;
 use crc::{CRC_32_ISO_HDLC, Crc};
@@ -1139,6 +1139,33 @@ impl<const L: usize> Receiver<L> {
             && let Err(e) = self.receive_into(frame, m)
         {
             r = Err(e);
+        }
+        r
+    }
+
+    /// [`Receiver::receive`] as a [`Checked`] message: the content check ran
+    /// here, so [`crate::Node::fuse_checked`] does not factorise it again.
+    pub fn receive_checked<T: WireScalar, const N: usize>(
+        &mut self,
+        frame: &[u8],
+    ) -> Result<Checked<T, N>, WireError> {
+        let mut m = blank::<T, N>();
+        self.receive_into(frame, &mut m)?;
+        Ok(Checked::trusted(m))
+    }
+
+    /// [`Receiver::receive_checked`] into `out` without moving the message.
+    /// On `Err` the slot's sender is set to 255, which no swarm has, so
+    /// fusing it anyway is refused as an unknown sender.
+    pub fn receive_into_checked<T: WireScalar, const N: usize>(
+        &mut self,
+        frame: &[u8],
+        out: &mut Checked<T, N>,
+    ) -> Result<(), WireError> {
+        let m = out.slot();
+        let r = self.receive_into(frame, m);
+        if r.is_err() {
+            m.sender = u8::MAX;
         }
         r
     }

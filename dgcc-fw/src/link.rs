@@ -4,8 +4,8 @@
 //! decodes (and checks) the frames of the others with its own
 //! `wire::Receiver`, which keeps the per-sender epoch table.
 
-use dgcc_core::Message;
 use dgcc_core::wire::{self, Auth, EncodeError, WireError};
+use dgcc_core::{Checked, Message};
 
 /// Largest frame of the sweep: `f32`, L = 4 (N = 24), unsigned.
 pub const FRAME_MAX: usize = wire::max_frame_len(4, 24, Auth::None);
@@ -15,6 +15,16 @@ pub const FRAME_MAX: usize = wire::max_frame_len(4, 24, Auth::None);
 pub enum LinkError {
     Encode(EncodeError),
     Wire(WireError),
+}
+
+impl LinkError {
+    /// Prints the reason as an `ERROR` line.
+    pub fn report(&self) {
+        match self {
+            LinkError::Encode(e) => semihosting::println!("ERROR encode: {:?}", e),
+            LinkError::Wire(e) => semihosting::println!("ERROR wire: {:?}", e),
+        }
+    }
 }
 
 /// One sender's frame buffer: the bytes on the air.
@@ -47,25 +57,15 @@ impl Frame {
         self.len == 0
     }
 
-    /// Frame length in bytes (0: nothing sent).
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    /// Decodes and checks the frame at receiver `rx`.
+    /// Decodes and checks the frame at receiver `rx` into `out`: a
+    /// [`Checked`] message, which fusion does not factorise again.
     #[inline(never)]
-    pub fn decode<const L: usize, const N: usize>(
+    pub fn decode_into<const L: usize, const N: usize>(
         &self,
         rx: &mut wire::Receiver<L>,
-    ) -> Result<Message<f32, N>, LinkError> {
-        // `receive_into` a message built in place in the result: no copy
-        // of the 1380-byte message through `map_err`.
-        let mut r = Ok(wire::blank());
-        if let Ok(m) = &mut r
-            && let Err(e) = rx.receive_into::<f32, N>(&self.bytes[..self.len], m)
-        {
-            r = Err(LinkError::Wire(e));
-        }
-        r
+        out: &mut Checked<f32, N>,
+    ) -> Result<(), LinkError> {
+        rx.receive_into_checked::<f32, N>(&self.bytes[..self.len], out)
+            .map_err(LinkError::Wire)
     }
 }

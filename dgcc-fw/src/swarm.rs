@@ -15,7 +15,7 @@ use crate::link;
 use crate::mem;
 use crate::meter::{Meter, region};
 use crate::slice::{MAX_UAVS, Slice};
-use dgcc_core::{Algorithm, Kinematic, Message, Node, Params, Site};
+use dgcc_core::{Algorithm, Checked, Kinematic, Node, Params, Site};
 use semihosting::println;
 
 /// Number of stations (the slice's) and the site type.
@@ -121,10 +121,10 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
                 .map_err(|_| fail("Node::new", 0, i))?,
         );
     }
-    let mut own: [Option<Message<f32, N>>; L] = [None; L];
+    let mut own: [Option<Checked<f32, N>>; L] = [None; L];
     let mut frames = [link::Frame::EMPTY; L];
     let mut receivers = [const { dgcc_core::wire::Receiver::<L>::new() }; L];
-    let mut inbox: heapless::Vec<Message<f32, N>, L> = heapless::Vec::new();
+    let mut inbox: heapless::Vec<Checked<f32, N>, L> = heapless::Vec::new();
     let mut sum = Summary {
         state_bytes: core::mem::size_of_val(&nodes)
             + core::mem::size_of_val(&own)
@@ -154,20 +154,24 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
             });
             cost[i].update = n;
             r.map_err(|_| fail("update", k, i))?;
-            let (m, n) = meter.measure_n(region::id(CFG, region::MESSAGE), || node.message());
+            let (m, n) =
+                meter.measure_n(region::id(CFG, region::MESSAGE), || node.checked_message());
             cost[i].message = n;
             own[i] = m;
             let frame = &mut frames[i];
             let (r, n) =
                 meter.measure_n(region::id(CFG, region::ENCODE_DECODE), || match &own[i] {
-                    Some(m) => frame.encode(m),
+                    Some(m) => frame.encode(m.message()),
                     None => {
                         frame.clear();
                         Ok(())
                     }
                 });
             cost[i].wire = n;
-            r.map_err(|_| fail("encode", k, i))?;
+            r.map_err(|e| {
+                e.report();
+                fail("encode", k, i)
+            })?;
         }
         // Phase 2: decode the others' frames, fuse, estimate.
         for i in 0..L {
@@ -182,15 +186,25 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
             let (r, n) = meter.measure_n(region::id(CFG, region::ENCODE_DECODE), || {
                 for (j, f) in frames.iter().enumerate() {
                     if j != i && !f.is_empty() {
-                        let m = f.decode::<L, N>(rx)?;
-                        let _ = inbox.push(m);
+                        // Decode straight into the inbox slot (no copy of
+                        // the 1380-byte message).
+                        if inbox.push(Checked::empty()).is_ok()
+                            && let Some(slot) = inbox.last_mut()
+                        {
+                            f.decode_into::<L, N>(rx, slot)?;
+                        }
                     }
                 }
                 Ok::<(), link::LinkError>(())
             });
             cost[i].wire += n;
-            r.map_err(|_| fail("decode", k, i))?;
-            let (r, n) = meter.measure_n(region::id(CFG, region::FUSION), || node.fuse(&inbox));
+            r.map_err(|e| {
+                e.report();
+                fail("decode", k, i)
+            })?;
+            let (r, n) = meter.measure_n(region::id(CFG, region::FUSION), || {
+                node.fuse_checked(&inbox)
+            });
             cost[i].fusion = n;
             r.map_err(|_| fail("fuse", k, i))?;
             let p = node.estimate().state.pos;
