@@ -521,7 +521,10 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         self.fuse_incoming(messages)
     }
 
-    fn fuse_incoming<I: Incoming<T, N>>(&mut self, messages: &[I]) -> Result<FuseReport<T, L>, Error> {
+    fn fuse_incoming<I: Incoming<T, N>>(
+        &mut self,
+        messages: &[I],
+    ) -> Result<FuseReport<T, L>, Error> {
         if self.phase != Phase::Updated {
             return Err(Error::OutOfOrder);
         }
@@ -571,7 +574,9 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 }
             },
         };
-        let others = by_sender.iter().filter_map(|i| i.map(|i| messages[i].incoming()));
+        let others = by_sender
+            .iter()
+            .filter_map(|i| i.map(|i| messages[i].incoming()));
         match fast_ci(own, others, |j, w| {
             if let Some(slot) = report.weights.get_mut(j) {
                 *slot = w;

@@ -158,7 +158,11 @@ fn bad_messages_are_counted_and_not_fused() {
     zero_trace.trace_p = 0.0;
     // Content failures before the good message; the second good one is a
     // duplicate (a duplicate is found before its content is factorised).
-    let rep = n.fuse(&[stale, future, own, unknown, nan, not_pd, zero_trace, good, good]).unwrap();
+    let rep = n
+        .fuse(&[
+            stale, future, own, unknown, nan, not_pd, zero_trace, good, good,
+        ])
+        .unwrap();
     let r = rep.rejected;
     assert_eq!(
         (
@@ -181,15 +185,25 @@ fn checked_messages_fuse_like_plain_ones() {
     let mut a = two_uav_node();
     let mut b = a.clone();
     let x2 = *a.state() + SVector::<f64, 12>::repeat(3.0);
-    let good = Message::from_posterior(1, 3, &x2, &(SMatrix::<f64, 12, 12>::identity() * 25.0)).unwrap();
+    let good =
+        Message::from_posterior(1, 3, &x2, &(SMatrix::<f64, 12, 12>::identity() * 25.0)).unwrap();
     let own = a.message().unwrap();
     a.fuse(&[own, good]).unwrap();
-    let checked = [b.checked_message().unwrap(), dgcc_core::Checked::new(good).unwrap()];
-    assert_eq!(b.fuse_checked(&checked).unwrap().outcome, FuseOutcome::Fused);
+    let checked = [
+        b.checked_message().unwrap(),
+        dgcc_core::Checked::new(good).unwrap(),
+    ];
+    assert_eq!(
+        b.fuse_checked(&checked).unwrap().outcome,
+        FuseOutcome::Fused
+    );
     assert_eq!((a.state(), a.covariance()), (b.state(), b.covariance()));
     let mut not_pd = good;
     not_pd.info[(5, 5)] = -1.0;
-    assert_eq!(dgcc_core::Checked::new(not_pd).err(), Some(dgcc_core::Rejection::NotPositiveDefinite));
+    assert_eq!(
+        dgcc_core::Checked::new(not_pd).err(),
+        Some(dgcc_core::Rejection::NotPositiveDefinite)
+    );
 }
 
 #[test]

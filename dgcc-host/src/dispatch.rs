@@ -40,7 +40,8 @@ macro_rules! dispatch_uavs {
 }
 
 /// The node type of a host-side filter for `L` UAVs (`N`, `M` as above).
-pub type HostNode<T, const L: usize, const N: usize, const M: usize> = dgcc_core::Node<T, L, N, STATIONS, M>;
+pub type HostNode<T, const L: usize, const N: usize, const M: usize> =
+    dgcc_core::Node<T, L, N, STATIONS, M>;
 
 /// The single-UAV node of S-EKF on the host.
 pub type SingleNode<T> = dgcc_core::Node<T, 1, 6, STATIONS, 7>;
@@ -53,7 +54,14 @@ mod tests {
         // Building a node checks N = 6 L and M = L + B - 2 at compile time.
         let site = dgcc_core::Site::<f64, STATIONS>::new(&[[0.0; 3], [1.0, 0.0, 0.0]], 0).ok()?;
         let init = vec![dgcc_core::Kinematic::default(); L];
-        HostNode::<f64, L, N, M>::new(0, dgcc_core::Algorithm::DEkf, Default::default(), site, &init).ok()?;
+        HostNode::<f64, L, N, M>::new(
+            0,
+            dgcc_core::Algorithm::DEkf,
+            Default::default(),
+            site,
+            &init,
+        )
+        .ok()?;
         Some((L, N, M))
     }
 

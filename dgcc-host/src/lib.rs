@@ -3,7 +3,14 @@
 //!
 //! The filter itself lives in `dgcc-core`; this crate only drives it.
 
+pub mod cli;
 pub mod dataset;
 pub mod dispatch;
+pub mod engine;
+pub mod fixtures;
+pub mod montecarlo;
+pub mod plots;
+pub mod report;
 pub mod sim;
 pub mod stats;
+pub mod swarm;

@@ -1,0 +1,466 @@
+//! One algorithm over a whole dataset, every UAV, in the order of spec §6a,
+//! with the perfect link of the simulations: every cooperative node fuses
+//! all `L` messages of the epoch.
+//!
+//! * [`Prepared`]: a dataset's rows bucketed per processed epoch and UAV, in
+//!   the core's types (station ids mapped to site indices).
+//! * [`Start`]: the initial state, from `init.csv` or the least-squares start
+//!   of spec §9 ([`Start::from_dataset`] says which).
+//! * [`run`]: drives the nodes and hands every (epoch, UAV) output to a sink.
+//!
+//! S-EKF is one single-UAV node per UAV (`L = 1`, U-B rows only, no fusion).
+
+use dgcc_core::{
+    Algorithm, Estimate, FuseOutcome, GroupReport, Kinematic as CoreKin, Params, Site, UbRange,
+    UpdateOutcome, UuRange,
+};
+
+use crate::dataset::{Dataset, InitError, Kinematic, UuRow, least_squares_init};
+use crate::dispatch::{HostNode, MAX_UAVS, STATIONS, SingleNode};
+use crate::dispatch_uavs;
+
+/// Why a dataset cannot be run.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// More UAVs than the host instantiates, or none.
+    #[error("the dataset has {0} UAVs; this build runs 1..={MAX_UAVS}")]
+    Uavs(usize),
+    /// More stations than the host's station capacity.
+    #[error("the site has {0} stations; this build runs at most {STATIONS}")]
+    Stations(usize),
+    /// The core refused the site, the parameters or the initial state.
+    #[error("cannot build the filter: {0}")]
+    Core(dgcc_core::Error),
+    /// No initial state.
+    #[error("{0}")]
+    Init(#[from] InitError),
+    /// The dataset has no row at all.
+    #[error("the dataset has no observation rows")]
+    Empty,
+}
+
+/// Rows of one processed epoch: flat, per UAV via offsets.
+#[derive(Clone, Debug)]
+pub struct EpochRows {
+    /// The dataset's epoch counter.
+    pub epoch: u32,
+    /// Its time, s.
+    pub t_s: f64,
+}
+
+/// A dataset in the core's types: the processed epochs (those with any row,
+/// spec §6a) and, per epoch and UAV, its U-U and U-B ranges.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// UAV count `L`.
+    pub uavs: usize,
+    /// The site, station ids mapped to indices `0..` in ascending id order.
+    pub site: Site<f64, STATIONS>,
+    /// Dataset station id of every site index.
+    pub station_ids: Vec<usize>,
+    /// Processed epochs, ascending.
+    pub epochs: Vec<EpochRows>,
+    uu: Vec<UuRange<f64>>,
+    ub: Vec<UbRange<f64>>,
+    /// `uu[uu_off[e * L + i]..uu_off[e * L + i + 1]]` are UAV i's rows of epoch e.
+    uu_off: Vec<usize>,
+    ub_off: Vec<usize>,
+}
+
+impl Prepared {
+    /// Buckets `ds`'s rows; `uu_override` replaces `ds.uu` (a Monte Carlo
+    /// redraw). Rows of one (epoch, UAV) keep ascending peer / station order.
+    pub fn new(ds: &Dataset, uu_override: Option<&[UuRow]>) -> Result<Self, EngineError> {
+        let uavs = ds.meta.uavs;
+        if uavs == 0 || uavs > MAX_UAVS {
+            return Err(EngineError::Uavs(uavs));
+        }
+        let n_st = ds.site.stations.len();
+        if n_st > STATIONS {
+            return Err(EngineError::Stations(n_st));
+        }
+        let station_ids: Vec<usize> = ds.site.stations.iter().map(|s| s.id).collect();
+        let positions: Vec<[f64; 3]> = ds.site.stations.iter().map(|s| s.enu).collect();
+        let reference = station_ids
+            .iter()
+            .position(|&id| id == ds.site.reference)
+            .unwrap_or(0);
+        let site = Site::new(&positions, reference).map_err(EngineError::Core)?;
+        let uu_rows = uu_override.unwrap_or(&ds.uu);
+        // Processed epochs: the union of the row epochs.
+        let mut keys: Vec<(u32, f64)> = ds
+            .ub
+            .iter()
+            .map(|r| (r.epoch, r.t_s))
+            .chain(uu_rows.iter().map(|r| (r.epoch, r.t_s)))
+            .collect();
+        keys.sort_by_key(|k| k.0);
+        keys.dedup_by_key(|k| k.0);
+        if keys.is_empty() {
+            return Err(EngineError::Empty);
+        }
+        let index = |epoch: u32| keys.binary_search_by_key(&epoch, |k| k.0).unwrap_or(0);
+        let slots = keys.len() * uavs;
+        // Counting sort into (epoch, uav) buckets, stable in the input order,
+        // then each bucket sorted by peer / station.
+        let mut uu_b: Vec<Vec<UuRange<f64>>> = vec![Vec::new(); slots];
+        for r in uu_rows {
+            uu_b[index(r.epoch) * uavs + r.uav].push(UuRange {
+                peer: r.peer,
+                range_m: r.range_m,
+            });
+        }
+        let mut ub_b: Vec<Vec<UbRange<f64>>> = vec![Vec::new(); slots];
+        for r in &ds.ub {
+            let station = station_ids
+                .iter()
+                .position(|&id| id == r.station)
+                .unwrap_or(0);
+            ub_b[index(r.epoch) * uavs + r.uav].push(UbRange {
+                station,
+                range_m: r.range_m,
+            });
+        }
+        let (mut uu, mut ub) = (Vec::new(), Vec::new());
+        let (mut uu_off, mut ub_off) = (vec![0], vec![0]);
+        for (a, b) in uu_b.iter_mut().zip(ub_b.iter_mut()) {
+            a.sort_by_key(|r| r.peer);
+            b.sort_by_key(|r| r.station);
+            uu.extend_from_slice(a);
+            ub.extend_from_slice(b);
+            uu_off.push(uu.len());
+            ub_off.push(ub.len());
+        }
+        Ok(Prepared {
+            uavs,
+            site,
+            station_ids,
+            epochs: keys
+                .into_iter()
+                .map(|(epoch, t_s)| EpochRows { epoch, t_s })
+                .collect(),
+            uu,
+            ub,
+            uu_off,
+            ub_off,
+        })
+    }
+
+    /// UAV `uav`'s U-U rows of processed epoch index `e`.
+    pub fn uu(&self, e: usize, uav: usize) -> &[UuRange<f64>] {
+        let s = e * self.uavs + uav;
+        &self.uu[self.uu_off[s]..self.uu_off[s + 1]]
+    }
+
+    /// UAV `uav`'s U-B rows of processed epoch index `e`.
+    pub fn ub(&self, e: usize, uav: usize) -> &[UbRange<f64>] {
+        let s = e * self.uavs + uav;
+        &self.ub[self.ub_off[s]..self.ub_off[s + 1]]
+    }
+
+    /// Index of the first processed epoch at or after `epoch`.
+    pub fn first_at(&self, epoch: u32) -> usize {
+        self.epochs.partition_point(|e| e.epoch < epoch)
+    }
+}
+
+/// Where the initial state came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StartSource {
+    /// The dataset's `init.csv`, at its first epoch.
+    InitCsv,
+    /// The least-squares start of spec §9.
+    LeastSquares,
+}
+
+/// The initial state of every filter: the epoch it holds at, and every UAV's state there.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Start {
+    /// The first epoch processed (the state is its prior).
+    pub epoch: u32,
+    /// One state per UAV.
+    pub states: Vec<Kinematic>,
+    /// `init.csv` or least squares.
+    pub source: StartSource,
+}
+
+impl Start {
+    /// `init.csv` at the dataset's first epoch when present, else
+    /// [`least_squares_init`].
+    pub fn from_dataset(ds: &Dataset, prep: &Prepared) -> Result<Start, EngineError> {
+        match &ds.init {
+            Some(init) => Ok(Start {
+                epoch: prep.epochs[0].epoch,
+                states: init.clone(),
+                source: StartSource::InitCsv,
+            }),
+            None => {
+                let fix = least_squares_init(ds)?;
+                Ok(Start {
+                    epoch: fix.epoch,
+                    states: fix.states,
+                    source: StartSource::LeastSquares,
+                })
+            }
+        }
+    }
+
+    /// A human-readable account of the start.
+    pub fn describe(&self) -> String {
+        match self.source {
+            StartSource::InitCsv => format!("initial state from init.csv at epoch {}", self.epoch),
+            StartSource::LeastSquares => format!(
+                "initial state from the least-squares start (spec section 9) at epoch {} (no init.csv)",
+                self.epoch
+            ),
+        }
+    }
+}
+
+/// What one UAV's own filter reports at the end of one processed epoch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Output {
+    /// Index into [`Prepared::epochs`].
+    pub index: usize,
+    /// UAV id.
+    pub uav: usize,
+    /// Its estimate of itself after fusion (S-EKF: after the update).
+    pub estimate: Estimate<f64>,
+    /// U-U group of its update.
+    pub uu: Option<GroupReport<f64>>,
+    /// U-B group of its update.
+    pub ub: Option<GroupReport<f64>>,
+}
+
+/// Counts of the events of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RunCounts {
+    /// Processed epochs.
+    pub epochs: usize,
+    /// Node updates skipped (no rows, S not PD, ...).
+    pub skipped_updates: usize,
+    /// Fusions that kept the local posterior.
+    pub failed_fusions: usize,
+}
+
+fn kin(k: &Kinematic) -> CoreKin<f64> {
+    CoreKin {
+        pos: k.pos,
+        vel: k.vel,
+    }
+}
+
+/// Runs `algorithm` over `prep` from `start` with `params` (its `rate_hz`
+/// should be the dataset's) and calls `sink` for every processed epoch at
+/// or after the start and every UAV, UAVs in ascending order.
+pub fn run(
+    prep: &Prepared,
+    algorithm: Algorithm,
+    params: &Params<f64>,
+    start: &Start,
+    sink: &mut dyn FnMut(&Output),
+) -> Result<RunCounts, EngineError> {
+    if start.states.len() != prep.uavs {
+        return Err(EngineError::Core(dgcc_core::Error::InitialStateLength));
+    }
+    if algorithm == Algorithm::SEkf {
+        return run_single(prep, params, start, sink);
+    }
+    dispatch_uavs!(prep.uavs, run_coop(prep, algorithm, params, start, sink);
+        else Err(EngineError::Uavs(prep.uavs)))
+}
+
+fn run_single(
+    prep: &Prepared,
+    params: &Params<f64>,
+    start: &Start,
+    sink: &mut dyn FnMut(&Output),
+) -> Result<RunCounts, EngineError> {
+    let mut nodes: Vec<SingleNode<f64>> = start
+        .states
+        .iter()
+        .map(|s| SingleNode::new(0, Algorithm::SEkf, *params, prep.site.clone(), &[kin(s)]))
+        .collect::<Result<_, _>>()
+        .map_err(EngineError::Core)?;
+    let mut counts = RunCounts::default();
+    for e in prep.first_at(start.epoch)..prep.epochs.len() {
+        let ep = &prep.epochs[e];
+        counts.epochs += 1;
+        for (uav, node) in nodes.iter_mut().enumerate() {
+            node.predict(ep.epoch, ep.t_s).map_err(EngineError::Core)?;
+            let rep = node
+                .update(&[], prep.ub(e, uav))
+                .map_err(EngineError::Core)?;
+            if rep.outcome != UpdateOutcome::Updated {
+                counts.skipped_updates += 1;
+            }
+            node.fuse(&[]).map_err(EngineError::Core)?;
+            sink(&Output {
+                index: e,
+                uav,
+                estimate: node.estimate(),
+                uu: rep.uu,
+                ub: rep.ub,
+            });
+        }
+    }
+    Ok(counts)
+}
+
+fn run_coop<const L: usize, const N: usize, const M: usize>(
+    prep: &Prepared,
+    algorithm: Algorithm,
+    params: &Params<f64>,
+    start: &Start,
+    sink: &mut dyn FnMut(&Output),
+) -> Result<RunCounts, EngineError> {
+    let initial: Vec<CoreKin<f64>> = start.states.iter().map(kin).collect();
+    let mut nodes: Vec<HostNode<f64, L, N, M>> = (0..L)
+        .map(|i| HostNode::new(i, algorithm, *params, prep.site.clone(), &initial))
+        .collect::<Result<_, _>>()
+        .map_err(EngineError::Core)?;
+    let mut counts = RunCounts::default();
+    let mut reports = Vec::with_capacity(L);
+    let mut messages = Vec::with_capacity(L);
+    for e in prep.first_at(start.epoch)..prep.epochs.len() {
+        let ep = &prep.epochs[e];
+        counts.epochs += 1;
+        reports.clear();
+        messages.clear();
+        // Phase 1: predict, update, message (spec §6a).
+        for (uav, node) in nodes.iter_mut().enumerate() {
+            node.predict(ep.epoch, ep.t_s).map_err(EngineError::Core)?;
+            let rep = node
+                .update(prep.uu(e, uav), prep.ub(e, uav))
+                .map_err(EngineError::Core)?;
+            if rep.outcome != UpdateOutcome::Updated {
+                counts.skipped_updates += 1;
+            }
+            reports.push((rep.uu, rep.ub));
+            if let Some(m) = node.message() {
+                messages.push(m);
+            }
+        }
+        // Phase 2: every node fuses every message of the epoch.
+        for (uav, node) in nodes.iter_mut().enumerate() {
+            let f = node.fuse(&messages).map_err(EngineError::Core)?;
+            if f.outcome != FuseOutcome::Fused {
+                counts.failed_fusions += 1;
+            }
+            sink(&Output {
+                index: e,
+                uav,
+                estimate: node.estimate(),
+                uu: reports[uav].0,
+                ub: reports[uav].1,
+            });
+        }
+    }
+    Ok(counts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::observe::{Scenario, simulate};
+    use dgcc_core::Node;
+
+    type N3 = dgcc_core::Node<f64, 3, 18, STATIONS, 9>;
+
+    #[test]
+    fn engine_equals_nodes_driven_by_hand() {
+        let ds = simulate(Scenario::Exp1Faults, 7, 0, 40).unwrap();
+        let prep = Prepared::new(&ds, None).unwrap();
+        let start = Start::from_dataset(&ds, &prep).unwrap();
+        assert_eq!(start.source, StartSource::InitCsv);
+        let params = Params::<f64>::default();
+        for algo in [Algorithm::DgccAkf, Algorithm::SEkf, Algorithm::Vbakf] {
+            let mut got = Vec::new();
+            run(&prep, algo, &params, &start, &mut |o| got.push(*o)).unwrap();
+            assert_eq!(got.len(), 40 * 3);
+            // By hand, straight from the dataset rows.
+            let init: Vec<CoreKin<f64>> = ds.init.as_ref().unwrap().iter().map(kin).collect();
+            let site = prep.site.clone();
+            let mut want = Vec::new();
+            if algo == Algorithm::SEkf {
+                let mut nodes: Vec<SingleNode<f64>> = (0..3)
+                    .map(|i| Node::new(0, algo, params, site.clone(), &init[i..=i]).unwrap())
+                    .collect();
+                for k in 0..40u32 {
+                    for (i, n) in nodes.iter_mut().enumerate() {
+                        let ub: Vec<UbRange<f64>> = ds
+                            .ub
+                            .iter()
+                            .filter(|r| r.epoch == k && r.uav == i)
+                            .map(|r| UbRange {
+                                station: r.station,
+                                range_m: r.range_m,
+                            })
+                            .collect();
+                        n.predict(k, f64::from(k) / 10.0).unwrap();
+                        n.update(&[], &ub).unwrap();
+                        want.push(n.estimate());
+                    }
+                }
+            } else {
+                let mut nodes: Vec<N3> = (0..3)
+                    .map(|i| Node::new(i, algo, params, site.clone(), &init).unwrap())
+                    .collect();
+                for k in 0..40u32 {
+                    let mut msgs = Vec::new();
+                    for (i, n) in nodes.iter_mut().enumerate() {
+                        let ub: Vec<UbRange<f64>> = ds
+                            .ub
+                            .iter()
+                            .filter(|r| r.epoch == k && r.uav == i)
+                            .map(|r| UbRange {
+                                station: r.station,
+                                range_m: r.range_m,
+                            })
+                            .collect();
+                        let uu: Vec<UuRange<f64>> = ds
+                            .uu
+                            .iter()
+                            .filter(|r| r.epoch == k && r.uav == i)
+                            .map(|r| UuRange {
+                                peer: r.peer,
+                                range_m: r.range_m,
+                            })
+                            .collect();
+                        n.predict(k, f64::from(k) / 10.0).unwrap();
+                        n.update(&uu, &ub).unwrap();
+                        msgs.push(n.message().unwrap());
+                    }
+                    for n in nodes.iter_mut() {
+                        n.fuse(&msgs).unwrap();
+                        want.push(n.estimate());
+                    }
+                }
+            }
+            let got_est: Vec<_> = got.iter().map(|o| o.estimate).collect();
+            assert_eq!(got_est, want, "{}", algo.name());
+        }
+    }
+
+    #[test]
+    fn least_squares_start_on_a_dataset_without_init() {
+        let mut ds = simulate(Scenario::Exp1, 3, 0, 30).unwrap();
+        ds.init = None;
+        let prep = Prepared::new(&ds, None).unwrap();
+        let start = Start::from_dataset(&ds, &prep).unwrap();
+        assert_eq!(start.source, StartSource::LeastSquares);
+        let mut n = 0;
+        run(
+            &prep,
+            Algorithm::DEkf,
+            &Params::default(),
+            &start,
+            &mut |o| {
+                assert!(prep.epochs[o.index].epoch >= start.epoch);
+                n += 1;
+            },
+        )
+        .unwrap();
+        assert_eq!(n, 3 * (30 - start.epoch as usize));
+    }
+}

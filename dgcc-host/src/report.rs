@@ -1,0 +1,402 @@
+//! Output files: `runs.csv`, `summary.csv` (FORMATS.md, exact columns), the
+//! `RMS3D(t)` series, and the Markdown tables of the paper's layout (Table 4
+//! and Table 5) with the paper's own numbers beside ours.
+
+use std::fmt::Write as _;
+
+use dgcc_core::Algorithm;
+
+use crate::montecarlo::{Acc, SummaryRow, Task};
+
+/// `runs.csv` header (FORMATS.md).
+pub const RUNS_HEADER: &str = "algo,run,uav,period,rms3d_m";
+/// `summary.csv` header (FORMATS.md).
+pub const SUMMARY_HEADER: &str = "algo,uav,period,mean_m,p95_m,ci95_lo_m,ci95_hi_m,dz,effect,p_holm,significant,better_than_dgcc";
+
+fn uav_name(u: Option<usize>) -> String {
+    u.map_or("all".into(), |u| u.to_string())
+}
+
+/// `runs.csv` of one task: per variant, run, cell.
+pub fn runs_csv(task: &Task<'_>, accs: &[Acc]) -> String {
+    let mut s = String::from(RUNS_HEADER);
+    s.push('\n');
+    for (v, acc) in accs.iter().enumerate() {
+        for run in 0..acc.runs {
+            for (c, cell) in task.cells.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "{},{run},{},{},{:.6}",
+                    task.variants[v].name,
+                    uav_name(cell.uav),
+                    task.periods[cell.period].name,
+                    acc.per_run[c][run]
+                );
+            }
+        }
+    }
+    s
+}
+
+/// `summary.csv` from summary rows. Empty fields: no CI with fewer than 2
+/// runs; no comparison for the reference itself or without it.
+pub fn summary_csv(rows: &[SummaryRow]) -> String {
+    let mut s = String::from(SUMMARY_HEADER);
+    s.push('\n');
+    for r in rows {
+        let (lo, hi) = r
+            .ci95
+            .map(|(a, b)| (format!("{a:.6}"), format!("{b:.6}")))
+            .unwrap_or_default();
+        let cmp = r
+            .cmp
+            .map(|c| {
+                format!(
+                    "{:.6},{},{:.6e},{},{}",
+                    c.dz,
+                    c.effect.as_str(),
+                    c.p_holm,
+                    u8::from(c.significant),
+                    u8::from(c.better)
+                )
+            })
+            .unwrap_or_else(|| ",,,,".into());
+        let _ = writeln!(
+            s,
+            "{},{},{},{:.6},{:.6},{lo},{hi},{cmp}",
+            r.algo,
+            uav_name(r.uav),
+            r.period,
+            r.mean,
+            r.p95
+        );
+    }
+    s
+}
+
+/// `rms3d.csv`: `algo,uav,epoch,rms3d_m` per variant, UAV (and `all`) and epoch.
+pub fn rms3d_csv(task: &Task<'_>, accs: &[Acc]) -> String {
+    let mut s = String::from("algo,uav,epoch,rms3d_m\n");
+    let uavs: Vec<Option<usize>> = (0..task.grid.uavs).map(Some).chain([None]).collect();
+    for (v, acc) in accs.iter().enumerate() {
+        for &u in &uavs {
+            for (t, r) in acc.rms3d(&task.grid, u).iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{r:.6}",
+                    task.variants[v].name,
+                    uav_name(u),
+                    task.grid.epochs[t]
+                );
+            }
+        }
+    }
+    s
+}
+
+/// The paper's numbers of one table cell (metres; `None`: not reported).
+#[derive(Clone, Copy, Debug)]
+pub struct PaperCell {
+    /// Mean 3D RMS (spec §10, from the text).
+    pub mean: Option<f64>,
+    /// P95.
+    pub p95: f64,
+    /// CI95.
+    pub ci: (f64, f64),
+    /// d_z mark (`+` for the paper's dagger), `None` for DGCC-AKF.
+    pub dz: Option<&'static str>,
+}
+
+const fn pc(mean: Option<f64>, p95: f64, lo: f64, hi: f64, dz: Option<&'static str>) -> PaperCell {
+    PaperCell {
+        mean,
+        p95,
+        ci: (lo, hi),
+        dz,
+    }
+}
+
+const L: Option<&str> = Some("large *");
+
+/// Table 4's algorithms, in the paper's column order.
+pub const TABLE4_ALGOS: [Algorithm; 5] = [
+    Algorithm::SEkf,
+    Algorithm::DEkf,
+    Algorithm::Vbakf,
+    Algorithm::MccEkf,
+    Algorithm::DgccAkf,
+];
+
+/// Table 5's algorithms, in the paper's column order.
+pub const TABLE5_ALGOS: [Algorithm; 8] = [
+    Algorithm::SEkf,
+    Algorithm::DEkf,
+    Algorithm::DAkf,
+    Algorithm::DccAkf,
+    Algorithm::DgAkf,
+    Algorithm::Vbakf,
+    Algorithm::MccEkf,
+    Algorithm::DgccAkf,
+];
+
+/// Paper Table 4 (post-convergence, three UAVs pooled), rows Exp. 1-4,
+/// columns [`TABLE4_ALGOS`].
+pub const PAPER_TABLE4: [(&str, [PaperCell; 5]); 4] = [
+    (
+        "exp1",
+        [
+            pc(None, 2.95, 2.26, 2.30, L),
+            pc(None, 2.52, 1.95, 2.01, L),
+            pc(None, 2.94, 2.20, 2.26, L),
+            pc(None, 2.88, 2.47, 3.04, L),
+            pc(None, 2.45, 1.89, 1.95, None),
+        ],
+    ),
+    (
+        "exp2",
+        [
+            pc(None, 5.91, 3.92, 4.06, L),
+            pc(None, 4.81, 3.27, 3.41, L),
+            pc(None, 5.56, 3.67, 3.82, L),
+            pc(None, 8.67, 4.08, 4.92, L),
+            pc(None, 4.74, 3.23, 3.36, None),
+        ],
+    ),
+    (
+        "exp3",
+        [
+            pc(None, 4.84, 3.51, 3.62, L),
+            pc(None, 3.93, 2.92, 3.00, L),
+            pc(None, 3.84, 2.97, 3.09, L),
+            pc(None, 9.06, 4.09, 5.38, L),
+            pc(None, 3.76, 2.84, 2.93, None),
+        ],
+    ),
+    (
+        "exp4",
+        [
+            pc(None, 40.11, 12.41, 17.07, L),
+            pc(None, 7.87, 3.96, 4.45, Some("n.s.")),
+            pc(None, 7.53, 4.24, 4.64, L),
+            pc(None, 15.45, 5.80, 7.08, L),
+            pc(None, 8.34, 3.96, 4.44, None),
+        ],
+    ),
+];
+
+/// Paper Table 5 (UAV3, exp1-faults), rows normal / uu-fault / ub-fault /
+/// concurrent, columns [`TABLE5_ALGOS`]; means from spec §10.
+pub const PAPER_TABLE5: [(&str, [PaperCell; 8]); 4] = [
+    (
+        "normal",
+        [
+            pc(Some(3.17), 4.33, 3.26, 3.35, L),
+            pc(None, 3.62, 2.75, 2.84, Some("large *+")),
+            pc(None, 3.98, 2.92, 3.01, L),
+            pc(None, 3.89, 2.82, 2.92, L),
+            pc(None, 3.87, 2.88, 2.97, L),
+            pc(Some(3.43), 5.30, 3.60, 3.69, L),
+            pc(Some(3.23), 12.44, 4.25, 5.22, L),
+            pc(Some(2.63), 3.84, 2.80, 2.89, None),
+        ],
+    ),
+    (
+        "uu-fault",
+        [
+            pc(Some(2.50), 2.90, 2.48, 2.57, Some("medium *+")),
+            pc(Some(4.71), 5.58, 4.66, 4.87, L),
+            pc(Some(4.66), 5.66, 4.59, 4.86, L),
+            pc(Some(4.52), 5.46, 4.45, 4.72, L),
+            pc(None, 2.95, 2.55, 2.65, L),
+            pc(Some(2.93), 3.55, 2.94, 3.04, L),
+            pc(Some(2.30), 2.77, 2.21, 2.41, Some("large *+")),
+            pc(Some(2.60), 3.03, 2.59, 2.70, None),
+        ],
+    ),
+    (
+        "ub-fault",
+        [
+            pc(Some(5.23), 6.27, 5.20, 5.39, L),
+            pc(Some(3.31), 4.02, 3.28, 3.38, L),
+            pc(None, 3.03, 2.54, 2.65, L),
+            pc(None, 2.96, 2.45, 2.56, Some("n.s.")),
+            pc(None, 3.01, 2.52, 2.65, L),
+            pc(Some(4.39), 5.19, 4.35, 4.46, L),
+            pc(None, 3.26, 2.59, 2.89, Some("n.s.")),
+            pc(Some(2.49), 2.92, 2.43, 2.55, None),
+        ],
+    ),
+    (
+        "concurrent",
+        [
+            pc(Some(6.63), 7.55, 6.44, 6.71, L),
+            pc(Some(6.51), 7.94, 6.34, 6.72, L),
+            pc(Some(7.46), 11.06, 7.30, 7.91, L),
+            pc(Some(7.11), 10.56, 6.95, 7.55, L),
+            pc(None, 7.95, 5.39, 5.87, L),
+            pc(None, 7.58, 6.44, 6.74, L),
+            pc(None, 8.51, 5.46, 6.22, Some("n.s.")),
+            pc(Some(5.60), 8.02, 5.40, 5.87, None),
+        ],
+    ),
+];
+
+/// The paper's overall (all epochs) DGCC-AKF mean for UAV3 (spec §10).
+pub const PAPER_TABLE5_ALL_DGCC: f64 = 2.94;
+
+fn find<'a>(
+    rows: &'a [SummaryRow],
+    algo: &str,
+    uav: Option<usize>,
+    period: &str,
+) -> Option<&'a SummaryRow> {
+    rows.iter()
+        .find(|r| r.algo == algo && r.uav == uav && r.period == period)
+}
+
+fn f2(x: f64) -> String {
+    format!("{x:.2}")
+}
+
+/// One block of a paper-style table: four metric rows for one scenario or
+/// period; each cell "ours (paper)".
+fn block(
+    out: &mut String,
+    label: &str,
+    algos: &[Algorithm],
+    rows: &[SummaryRow],
+    uav: Option<usize>,
+    period: &str,
+    paper: Option<&[PaperCell]>,
+) {
+    let mut cells: [Vec<String>; 4] = Default::default();
+    for (a, algo) in algos.iter().enumerate() {
+        let ours = find(rows, algo.name(), uav, period);
+        let pap = paper.map(|p| p[a]);
+        let pm = |s: String| format!(" ({s})");
+        let dash = || "-".to_string();
+        cells[0].push(format!(
+            "{}{}",
+            ours.map_or_else(dash, |r| f2(r.mean)),
+            pap.map_or(String::new(), |p| pm(p.mean.map_or_else(dash, f2)))
+        ));
+        cells[1].push(format!(
+            "{}{}",
+            ours.map_or_else(dash, |r| f2(r.p95)),
+            pap.map_or(String::new(), |p| pm(f2(p.p95)))
+        ));
+        cells[2].push(format!(
+            "{}{}",
+            ours.and_then(|r| r.ci95)
+                .map_or_else(dash, |(l, h)| format!("[{}, {}]", f2(l), f2(h))),
+            pap.map_or(String::new(), |p| pm(format!(
+                "[{}, {}]",
+                f2(p.ci.0),
+                f2(p.ci.1)
+            )))
+        ));
+        let ours_dz = ours.and_then(|r| r.cmp).map_or_else(
+            || {
+                if *algo == Algorithm::DgccAkf {
+                    "ref".into()
+                } else {
+                    dash()
+                }
+            },
+            |c| c.label(),
+        );
+        cells[3].push(format!(
+            "{ours_dz}{}",
+            pap.map_or(String::new(), |p| pm(p.dz.unwrap_or("ref").to_string()))
+        ));
+    }
+    let names = ["Mean (m)", "P95 (m)", "CI95 (m)", "Cohen's d_z"];
+    for (i, name) in names.iter().enumerate() {
+        let first = if i == 0 { label } else { "" };
+        let _ = writeln!(out, "| {first} | {name} | {} |", cells[i].join(" | "));
+    }
+}
+
+fn header(out: &mut String, first: &str, algos: &[Algorithm]) {
+    let names: Vec<&str> = algos.iter().map(|a| a.label()).collect();
+    let _ = writeln!(out, "| {first} | Metric | {} |", names.join(" | "));
+    let _ = writeln!(
+        out,
+        "|---|---|{}",
+        algos.iter().map(|_| "---|").collect::<String>()
+    );
+}
+
+/// Table 4 in Markdown: per scenario, post-convergence, UAVs pooled.
+/// `per_scenario` holds each scenario's summary rows.
+pub fn table4_md(per_scenario: &[(&str, &[SummaryRow])], runs: usize, epochs: u32) -> String {
+    let mut s = format!(
+        "### Table 4: 3D accuracy of the three UAVs, epochs >= 300 pooled over UAVs ({runs} MC runs, {epochs} epochs)\n\n\
+         Each cell: ours (paper). Mean and P95 of RMS3D(t) over the period; CI95: BCa of the mean per-run RMS; \
+         d_z of baseline - DGCC-AKF on the per-run RMS, `*` p_Holm < 0.01, `+` baseline better. \
+         The paper gives no means for Table 4 (its Fig. 6 legend does).\n\n"
+    );
+    header(&mut s, "Scenario", &TABLE4_ALGOS);
+    for (name, paper) in PAPER_TABLE4.iter() {
+        if let Some((_, rows)) = per_scenario.iter().find(|(n, _)| n == name) {
+            let label = format!("Exp. {}", &name[3..]);
+            block(
+                &mut s,
+                &label,
+                &TABLE4_ALGOS,
+                rows,
+                None,
+                "post-convergence",
+                Some(paper),
+            );
+        }
+    }
+    s
+}
+
+/// Table 5 in Markdown: UAV3 (uav 2) of exp1-faults, per period.
+pub fn table5_md(rows: &[SummaryRow], runs: usize, epochs: u32) -> String {
+    let mut s = format!(
+        "### Table 5: 3D accuracy of UAV3 (uav 2) in exp1-faults per period ({runs} MC runs, {epochs} epochs)\n\n\
+         Each cell: ours (paper). Paper means from spec section 10 (`-` where the text gives none).\n\n"
+    );
+    header(&mut s, "Period", &TABLE5_ALGOS);
+    let labels = [
+        ("normal", "Normal"),
+        ("uu-fault", "U-U fault"),
+        ("ub-fault", "U-B fault"),
+        ("concurrent", "Concurrent"),
+    ];
+    for (key, label) in labels {
+        let paper = PAPER_TABLE5
+            .iter()
+            .find(|(n, _)| *n == key)
+            .map(|p| &p.1[..]);
+        block(&mut s, label, &TABLE5_ALGOS, rows, Some(2), key, paper);
+    }
+    block(&mut s, "All", &TABLE5_ALGOS, rows, Some(2), "all", None);
+    let _ = writeln!(
+        s,
+        "\nPaper, all epochs: DGCC-AKF mean {PAPER_TABLE5_ALL_DGCC:.2} m (spec section 10)."
+    );
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The column lists of FORMATS.md ("Outputs"), copied verbatim.
+    #[test]
+    fn headers_are_formats_md() {
+        assert_eq!(
+            crate::montecarlo::ESTIMATES_HEADER,
+            "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu"
+        );
+        assert_eq!(RUNS_HEADER, "algo,run,uav,period,rms3d_m");
+        assert_eq!(
+            SUMMARY_HEADER,
+            "algo,uav,period,mean_m,p95_m,ci95_lo_m,ci95_hi_m,dz,effect,p_holm,significant,better_than_dgcc"
+        );
+    }
+}
