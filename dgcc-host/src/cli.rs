@@ -424,6 +424,12 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
         &a.out.join("rms3d.csv"),
         &report::rms3d_csv(&task, &accs[0]),
     )?;
+    if task.periods.iter().any(|p| p.name == "first-200s") {
+        // A replay in the paper's sense: its Tables 6 and 7 beside ours.
+        let md = report::replay_md(&rows, a.mc as usize);
+        write_file(&a.out.join("tables.md"), &md)?;
+        println!("{md}");
+    }
     println!(
         "dgcc: wrote estimates.csv, runs.csv, summary.csv, rms3d.csv to {} ({} runs, periods: {})",
         a.out.display(),

@@ -307,7 +307,10 @@ fn block(
         );
         cells[3].push(format!(
             "{ours_dz}{}",
-            pap.map_or(String::new(), |p| pm(p.dz.unwrap_or("ref").to_string()))
+            pap.map_or(String::new(), |p| match p.dz {
+                Some("") => String::new(),
+                d => pm(d.unwrap_or("ref").to_string()),
+            })
         ));
     }
     let names = ["Mean (m)", "P95 (m)", "CI95 (m)", "Cohen's d_z"];
@@ -350,6 +353,142 @@ pub fn table4_md(per_scenario: &[(&str, &[SummaryRow])], runs: usize, epochs: u3
                 Some(paper),
             );
         }
+    }
+    s
+}
+
+/// The paper's Tables 6 and 7 (semi-physical replay), P95 and CI95 per UAV
+/// and period (its d_z marks are not transcribed), columns [`TABLE5_ALGOS`].
+/// Table 7 gives every UAV in both fault windows; the replay fixture's
+/// periods are the faulted UAV's own (UAV1 in the U-B anomaly, UAV3 in the
+/// U-U fault), so only those two rows are compared.
+pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 8] = [
+    (
+        0,
+        "all",
+        [
+        pc(None, 20.01, 11.44, 11.48, Some("")),
+        pc(None, 13.39, 7.31, 7.33, Some("")),
+        pc(None, 12.68, 6.96, 6.98, Some("")),
+        pc(None, 12.86, 6.97, 7.00, Some("")),
+        pc(None, 12.63, 6.93, 6.96, Some("")),
+        pc(None, 13.28, 6.86, 6.88, Some("")),
+        pc(None, 12.19, 6.61, 6.63, Some("")),
+        pc(None, 12.34, 6.87, 6.90, None),
+        ],
+    ),
+    (
+        0,
+        "first-200s",
+        [
+        pc(None, 23.21, 13.95, 14.02, Some("")),
+        pc(None, 10.44, 8.04, 8.08, Some("")),
+        pc(None, 10.05, 7.27, 7.31, Some("")),
+        pc(None, 10.12, 7.31, 7.35, Some("")),
+        pc(None, 10.07, 7.21, 7.25, Some("")),
+        pc(None, 9.44, 6.60, 6.63, Some("")),
+        pc(None, 9.71, 6.54, 6.56, Some("")),
+        pc(None, 10.01, 7.12, 7.16, None),
+        ],
+    ),
+    (
+        1,
+        "all",
+        [
+        pc(None, 71.43, 28.45, 28.67, Some("")),
+        pc(None, 62.97, 21.12, 21.48, Some("")),
+        pc(None, 58.56, 20.43, 20.75, Some("")),
+        pc(None, 58.44, 20.49, 20.82, Some("")),
+        pc(None, 58.65, 20.36, 20.69, Some("")),
+        pc(None, 73.60, 24.43, 24.67, Some("")),
+        pc(None, 88.12, 29.98, 30.34, Some("")),
+        pc(None, 57.60, 20.21, 20.61, None),
+        ],
+    ),
+    (
+        1,
+        "first-200s",
+        [
+        pc(None, 103.25, 41.23, 41.53, Some("")),
+        pc(None, 69.75, 30.62, 31.13, Some("")),
+        pc(None, 67.68, 29.58, 30.05, Some("")),
+        pc(None, 67.71, 29.70, 30.19, Some("")),
+        pc(None, 67.64, 29.50, 30.00, Some("")),
+        pc(None, 83.45, 35.34, 35.67, Some("")),
+        pc(None, 111.33, 43.45, 43.95, Some("")),
+        pc(None, 67.57, 29.54, 30.02, None),
+        ],
+    ),
+    (
+        2,
+        "all",
+        [
+        pc(None, 11.92, 5.97, 5.98, Some("")),
+        pc(None, 11.33, 5.10, 5.14, Some("")),
+        pc(None, 11.32, 5.17, 5.21, Some("")),
+        pc(None, 11.31, 5.13, 5.17, Some("")),
+        pc(None, 11.20, 4.96, 4.99, Some("")),
+        pc(None, 12.41, 6.21, 6.24, Some("")),
+        pc(None, 12.24, 5.65, 5.69, Some("")),
+        pc(None, 11.15, 4.89, 4.93, None),
+        ],
+    ),
+    (
+        2,
+        "first-200s",
+        [
+        pc(None, 17.46, 8.51, 8.54, Some("")),
+        pc(None, 13.44, 6.85, 6.90, Some("")),
+        pc(None, 13.72, 6.83, 6.88, Some("")),
+        pc(None, 13.65, 6.82, 6.87, Some("")),
+        pc(None, 13.52, 6.81, 6.86, Some("")),
+        pc(None, 13.71, 7.19, 7.23, Some("")),
+        pc(None, 16.18, 7.35, 7.39, Some("")),
+        pc(None, 13.44, 6.76, 6.81, None),
+        ],
+    ),
+    (
+        0,
+        "ub-anomaly",
+        [
+        pc(None, 47.26, 22.89, 22.89, Some("")),
+        pc(None, 30.88, 16.84, 17.08, Some("")),
+        pc(None, 13.59, 8.68, 9.06, Some("")),
+        pc(None, 13.95, 9.25, 9.64, Some("")),
+        pc(None, 13.05, 8.34, 8.70, Some("")),
+        pc(None, 9.39, 7.73, 7.94, Some("")),
+        pc(None, 6.77, 5.52, 5.66, Some("")),
+        pc(None, 12.90, 8.31, 8.61, None),
+        ],
+    ),
+    (
+        2,
+        "uu-fault",
+        [
+        pc(None, 3.53, 2.15, 2.15, Some("")),
+        pc(None, 4.81, 3.98, 4.11, Some("")),
+        pc(None, 5.41, 4.52, 4.72, Some("")),
+        pc(None, 5.11, 4.25, 4.44, Some("")),
+        pc(None, 3.23, 2.22, 2.27, Some("")),
+        pc(None, 3.20, 2.22, 2.26, Some("")),
+        pc(None, 3.70, 2.26, 2.38, Some("")),
+        pc(None, 3.18, 2.16, 2.21, None),
+        ],
+    ),
+];
+
+/// Tables 6 and 7 in Markdown: the replay per UAV and period, all eight
+/// algorithms, each cell "ours (paper)".
+pub fn replay_md(rows: &[SummaryRow], runs: usize) -> String {
+    let mut s = format!(
+        "### Replay (paper Tables 6 and 7): 3D accuracy per UAV and period ({runs} MC runs; U-U rows redrawn, U-B rows as recorded)\n\n\
+         Each cell: ours (paper). Mean and P95 of RMS3D(t); CI95: BCa of the mean per-run RMS; d_z of baseline - DGCC-AKF, \
+         `*` p_Holm < 0.01, `+` baseline better. The paper's d_z marks are not transcribed.\n\n"
+    );
+    header(&mut s, "UAV, period", &TABLE5_ALGOS);
+    for (uav, period, paper) in PAPER_REPLAY.iter() {
+        let label = format!("UAV{} {period}", uav + 1);
+        block(&mut s, &label, &TABLE5_ALGOS, rows, Some(*uav), period, Some(paper));
     }
     s
 }
