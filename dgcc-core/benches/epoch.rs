@@ -10,14 +10,7 @@ use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use dgcc_core::{Algorithm, Kinematic, Message, Node, Params, Real, Site, UbRange, UuRange};
 use std::hint::black_box;
 
-const SITE: [[f64; 3]; 6] = [
-    [0.0, 0.0, 52.0],
-    [8000.0, 6000.0, 47.0],
-    [-12000.0, 17000.0, 61.0],
-    [-21000.0, -11000.0, 44.0],
-    [8000.0, -19000.0, 58.0],
-    [33000.0, -4000.0, 39.0],
-];
+const SITE: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 
 struct Rng(u64);
 impl Rng {

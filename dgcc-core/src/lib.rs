@@ -68,5 +68,5 @@ pub use node::{
 };
 pub use observation::{DropReason, LinkReport, LinkStatus, UbRange, UuRange};
 pub use real::Real;
-pub use site::Site;
+pub use site::{SPEC_SITE_ENU, Site};
 pub use update::{Iterations, SkipReason};

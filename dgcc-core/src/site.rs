@@ -4,6 +4,19 @@ use crate::error::Error;
 use crate::real::Real;
 use heapless::Vec;
 
+/// The stand-in site of spec §9 (ENU metres, heights above the site datum;
+/// BS0, id 0, is the master and reference): the six stations the
+/// simulations, examples, tests and benchmarks use. Pairwise distances
+/// 10-54.5 km.
+pub const SPEC_SITE_ENU: [[f64; 3]; 6] = [
+    [0.0, 0.0, 52.0],
+    [8000.0, 6000.0, 47.0],
+    [-12000.0, 17000.0, 61.0],
+    [-21000.0, -11000.0, 44.0],
+    [8000.0, -19000.0, 58.0],
+    [33000.0, -4000.0, 39.0],
+];
+
 /// Surveyed station positions, ENU metres, indexed by station id `0..len`,
 /// with one designated reference (master) station (spec §3).
 ///

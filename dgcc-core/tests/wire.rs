@@ -399,18 +399,8 @@ fn postcard_and_standards_compatible() {
 fn through_the_filter() {
     // A node's own message, on the wire and back, fuses like the original.
     use dgcc_core::{Algorithm, Kinematic, Node, Params, Site, UbRange, UuRange, node};
-    let site = Site::<f32, 6>::new(
-        &[
-            [0.0, 0.0, 52.0],
-            [8000.0, 6000.0, 47.0],
-            [-12000.0, 17000.0, 61.0],
-            [-21000.0, -11000.0, 44.0],
-            [8000.0, -19000.0, 58.0],
-            [33000.0, -4000.0, 39.0],
-        ],
-        0,
-    )
-    .unwrap();
+    let site =
+        Site::<f32, 6>::new(&dgcc_core::SPEC_SITE_ENU.map(|s| s.map(|v| v as f32)), 0).unwrap();
     let start = [
         Kinematic {
             pos: [1000.0, 2000.0, 4500.0],

@@ -47,14 +47,7 @@ pub const SEED: u64 = 0x00D6_CC00_F1A5_0001;
 pub const S_UB: f64 = 2.0;
 pub const S_UU: f64 = 1.5;
 
-pub const SITE: [[f64; 3]; STATIONS] = [
-    [0.0, 0.0, 52.0],
-    [8000.0, 6000.0, 47.0],
-    [-12000.0, 17000.0, 61.0],
-    [-21000.0, -11000.0, 44.0],
-    [8000.0, -19000.0, 58.0],
-    [33000.0, -4000.0, 39.0],
-];
+pub const SITE: [[f64; 3]; STATIONS] = dgcc_core::SPEC_SITE_ENU;
 
 /// SplitMix64 (as in the core's tests), Box-Muller normals with `libm`.
 struct Rng(u64);

@@ -377,14 +377,7 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     /// The site table of DGCC-AKF.md §9.
-    const SITE: [[f64; 3]; 6] = [
-        [0.0, 0.0, 52.0],
-        [8000.0, 6000.0, 47.0],
-        [-12000.0, 17000.0, 61.0],
-        [-21000.0, -11000.0, 44.0],
-        [8000.0, -19000.0, 58.0],
-        [33000.0, -4000.0, 39.0],
-    ];
+    const SITE: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 
     /// Three straight lines at 4500 m and 90 m/s, 10 Hz.
     fn truth(uav: usize, t: f64) -> Kinematic {

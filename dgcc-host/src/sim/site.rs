@@ -12,14 +12,7 @@ use super::SimError;
 pub const REFERENCE: usize = 0;
 
 /// Station positions of spec §9, indexed by id: east, north, up in metres.
-pub const STATIONS_ENU: [[f64; 3]; 6] = [
-    [0.0, 0.0, 52.0],
-    [8000.0, 6000.0, 47.0],
-    [-12000.0, 17000.0, 61.0],
-    [-21000.0, -11000.0, 44.0],
-    [8000.0, -19000.0, 58.0],
-    [33000.0, -4000.0, 39.0],
-];
+pub const STATIONS_ENU: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 
 /// The full six-station site (Exp. 1, 3, 4, the replay), reference BS0.
 pub fn paper_site() -> Site {
