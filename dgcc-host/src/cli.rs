@@ -11,6 +11,7 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand};
 use dgcc_core::{Algorithm, Params};
 
+use crate::dataset::Period;
 use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::engine::{Prepared, Start};
 use crate::montecarlo::{
@@ -348,6 +349,26 @@ pub fn redraw_all(ds: &Dataset, seed: u64, run: u32) -> Result<Vec<crate::datase
     Ok(rows)
 }
 
+/// The periods a dataset is evaluated over. A replay (a dataset with a
+/// `first-200s` period, spec §9) is evaluated like the paper's Table 7: its
+/// fault windows for every UAV, not only the faulted one (the dataset's
+/// own periods, which say whose rows are faulted, drive the U-U redraw).
+fn replay_evaluation_periods(periods: &[Period]) -> Vec<Period> {
+    if !periods.iter().any(|p| p.name == "first-200s") {
+        return periods.to_vec();
+    }
+    periods
+        .iter()
+        .map(|p| match p.name.as_str() {
+            "ub-anomaly" | "uu-fault" => Period {
+                uav: None,
+                ..p.clone()
+            },
+            _ => p.clone(),
+        })
+        .collect()
+}
+
 fn cmd_run(a: &RunArgs) -> Result<(), String> {
     let ds = read_dataset(&a.dataset).map_err(|e| e.to_string())?;
     let algos = parse_algos(&a.algo)?;
@@ -388,7 +409,7 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
         println!("dgcc: no truth.csv: wrote {} only", est_path.display());
         return Ok(());
     };
-    let periods = eval_periods(&ds.meta.periods, &grid);
+    let periods = eval_periods(&replay_evaluation_periods(&ds.meta.periods), &grid);
     let cells = cells(&periods, grid.uavs);
     let (prep0, start0) = (prep.clone(), start.clone());
     let seed = a.seed;

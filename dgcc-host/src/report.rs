@@ -359,10 +359,9 @@ pub fn table4_md(per_scenario: &[(&str, &[SummaryRow])], runs: usize, epochs: u3
 
 /// The paper's Tables 6 and 7 (semi-physical replay), P95 and CI95 per UAV
 /// and period (its d_z marks are not transcribed), columns [`TABLE5_ALGOS`].
-/// Table 7 gives every UAV in both fault windows; the replay fixture's
-/// periods are the faulted UAV's own (UAV1 in the U-B anomaly, UAV3 in the
-/// U-U fault), so only those two rows are compared.
-pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 8] = [
+/// Table 7 gives every UAV in both fault windows (`dgcc run` evaluates a
+/// replay's fault windows for every UAV, as the paper does).
+pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     (
         0,
         "all",
@@ -475,6 +474,62 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 8] = [
             pc(None, 3.18, 2.16, 2.21, None),
         ],
     ),
+    (
+        1,
+        "ub-anomaly",
+        [
+            pc(None, 24.59, 22.08, 22.08, Some("")),
+            pc(None, 16.90, 9.05, 9.53, Some("")),
+            pc(None, 10.94, 6.26, 6.58, Some("")),
+            pc(None, 11.29, 6.53, 6.86, Some("")),
+            pc(None, 10.30, 6.16, 6.47, Some("")),
+            pc(None, 22.56, 19.64, 20.31, Some("")),
+            pc(None, 10.84, 9.34, 9.83, Some("")),
+            pc(None, 10.17, 6.03, 6.35, None),
+        ],
+    ),
+    (
+        2,
+        "ub-anomaly",
+        [
+            pc(None, 5.16, 4.27, 4.27, Some("")),
+            pc(None, 9.42, 6.00, 6.07, Some("")),
+            pc(None, 5.74, 4.66, 4.73, Some("")),
+            pc(None, 5.82, 4.74, 4.81, Some("")),
+            pc(None, 5.74, 4.65, 4.71, Some("")),
+            pc(None, 6.78, 5.53, 5.55, Some("")),
+            pc(None, 6.48, 5.30, 5.32, Some("")),
+            pc(None, 5.70, 4.61, 4.67, None),
+        ],
+    ),
+    (
+        0,
+        "uu-fault",
+        [
+            pc(None, 4.88, 3.94, 3.94, Some("")),
+            pc(None, 4.73, 4.03, 4.10, Some("")),
+            pc(None, 4.42, 3.61, 3.65, Some("")),
+            pc(None, 4.38, 3.60, 3.64, Some("")),
+            pc(None, 4.26, 3.62, 3.65, Some("")),
+            pc(None, 4.28, 3.44, 3.45, Some("")),
+            pc(None, 4.00, 3.34, 3.37, Some("")),
+            pc(None, 4.23, 3.57, 3.60, None),
+        ],
+    ),
+    (
+        1,
+        "uu-fault",
+        [
+            pc(None, 3.85, 2.54, 2.54, Some("")),
+            pc(None, 4.09, 3.01, 3.09, Some("")),
+            pc(None, 3.76, 2.63, 2.68, Some("")),
+            pc(None, 3.68, 2.59, 2.64, Some("")),
+            pc(None, 3.81, 2.48, 2.52, Some("")),
+            pc(None, 3.79, 2.37, 2.41, Some("")),
+            pc(None, 3.21, 2.16, 2.18, Some("")),
+            pc(None, 3.75, 2.43, 2.46, None),
+        ],
+    ),
 ];
 
 /// Tables 6 and 7 in Markdown: the replay per UAV and period, all eight
@@ -486,7 +541,17 @@ pub fn replay_md(rows: &[SummaryRow], runs: usize) -> String {
          `*` p_Holm < 0.01, `+` baseline better. The paper's d_z marks are not transcribed.\n\n"
     );
     header(&mut s, "UAV, period", &TABLE5_ALGOS);
-    for (uav, period, paper) in PAPER_REPLAY.iter() {
+    // Table 6 (all epochs, first 200 s), then Table 7 (the two fault
+    // windows), each by UAV.
+    let mut entries: Vec<&(usize, &str, [PaperCell; 8])> = PAPER_REPLAY.iter().collect();
+    entries.sort_by_key(|e| {
+        (
+            matches!(e.1, "ub-anomaly" | "uu-fault"),
+            e.0,
+            e.1 == "uu-fault",
+        )
+    });
+    for (uav, period, paper) in entries {
         let label = format!("UAV{} {period}", uav + 1);
         block(
             &mut s,
