@@ -37,6 +37,9 @@ pub struct Estimate<T> {
     pub state: Kinematic<T>,
     /// `sqrt(tr)` of the own 3x3 position block of P, m.
     pub pos_std_m: T,
+    /// The own 3x3 position block of P, upper triangle row by row:
+    /// `[ee, en, eu, nn, nu, uu]`, m^2 (FORMATS.md `cov_*_m2`).
+    pub pos_cov_m2: [T; 6],
 }
 
 /// Report of [`Node::predict`].
@@ -612,9 +615,11 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             state.vel[a] = self.x[h + 3 * u + a];
             tr += self.p[(3 * u + a, 3 * u + a)];
         }
+        let c = |a: usize, b: usize| self.p[(3 * u + a, 3 * u + b)];
         Estimate {
             state,
             pos_std_m: tr.sqrt(),
+            pos_cov_m2: [c(0, 0), c(0, 1), c(0, 2), c(1, 1), c(1, 2), c(2, 2)],
         }
     }
 

@@ -247,6 +247,20 @@ impl FaultPlan {
     }
 }
 
+/// Which version of a fault scenario to simulate (spec §11): the same
+/// trajectories and noise draws in all three (common random numbers).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Twin {
+    /// The scenario with its faults.
+    #[default]
+    Faulted,
+    /// The fault-free twin: no fault is added to any row.
+    NoFaults,
+    /// Clairvoyant exclusion: the faulted data with exactly the rows that a
+    /// fault hits removed inside their windows (every other row as faulted).
+    DropFaulty,
+}
+
 /// Noise, loss, mask, fault and initial-error parameters; `Default` is the spec's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimConfig {
@@ -264,6 +278,8 @@ pub struct SimConfig {
     pub sigma_p0_m: f64,
     /// Initial velocity error std per axis, m/s (5).
     pub sigma_v0_mps: f64,
+    /// Faulted data, its fault-free twin, or its clairvoyant twin.
+    pub twin: Twin,
 }
 
 impl Default for SimConfig {
@@ -276,6 +292,7 @@ impl Default for SimConfig {
             fault: FaultModel::default(),
             sigma_p0_m: 10.0,
             sigma_v0_mps: 5.0,
+            twin: Twin::Faulted,
         }
     }
 }
@@ -341,7 +358,11 @@ pub fn ub_rows(
     if site.stations.iter().any(|s| s.id >= MAX_ID) {
         return Err(SimError::BadSite("station id too large".into()));
     }
-    let faults = scenario.faults(cfg.fault);
+    let faults = match cfg.twin {
+        Twin::NoFaults => FaultPlan::default(),
+        Twin::Faulted | Twin::DropFaulty => scenario.faults(cfg.fault),
+    };
+    let drop = cfg.twin == Twin::DropFaulty;
     let mut noise = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbNoise);
     let mut loss = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbLoss);
     let mut fault_noise = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbFaultNoise);
@@ -355,6 +376,10 @@ pub fn ub_rows(
                 continue;
             }
             if scenario.has_loss() && loss.uniform(k, i, b) < cfg.loss_prob {
+                continue;
+            }
+            let hit = |f: &&UbFault| f.uav == i && f.station == b && in_window(k, f.window);
+            if drop && faults.ub.iter().any(|f| hit(&f)) {
                 continue;
             }
             let mut range =
@@ -459,7 +484,11 @@ pub fn uu_rows(
 ) -> Result<Vec<UuRow>, SimError> {
     cfg.check()?;
     let (_, uavs) = truth_layout(truth)?;
-    let faults = scenario.faults(cfg.fault);
+    let faults = match cfg.twin {
+        Twin::NoFaults => FaultPlan::default(),
+        Twin::Faulted | Twin::DropFaulty => scenario.faults(cfg.fault),
+    };
+    let drop = cfg.twin == Twin::DropFaulty;
     let mut uu_gen = UuNoise::new(cfg.sigma_uu_m, seed, run);
     let mut loss = Draws::new(Domain::MonteCarlo, seed, run, Stream::UuLoss);
     let mut rows = Vec::with_capacity(truth.len() * uavs.saturating_sub(1));
@@ -471,6 +500,9 @@ pub fn uu_rows(
                     continue;
                 }
                 if scenario.has_loss() && loss.uniform(k, i, j) < cfg.loss_prob {
+                    continue;
+                }
+                if drop && faults.uu.iter().any(|f| f.uav == i && in_window(k, f.window)) {
                     continue;
                 }
                 let d = distance(&a.state.pos, &b.state.pos);
