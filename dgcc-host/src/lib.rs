@@ -14,3 +14,5 @@ pub mod report;
 pub mod sim;
 pub mod stats;
 pub mod swarm;
+pub mod turns;
+pub mod verdict;

@@ -3,8 +3,11 @@
 //! the mean per period as grouped bars (Fig. 8), and the sensitivity sweep
 //! (Fig. 9 and the process-noise reading of spec §8).
 //!
-//! Text uses plotters' `ttf` feature (fontconfig, e.g. the DejaVu fonts of
-//! Debian's `fonts-dejavu-core`).
+//! Text is rendered with plotters' `ab_glyph` route from a font the build
+//! carries (`assets/fonts/DejaVuSans.ttf`, DejaVu Sans, under the Bitstream
+//! Vera / DejaVu licence beside it), registered as `sans-serif`: drawing a
+//! figure needs no fontconfig, no system font and nothing from a system
+//! package manager.
 
 use std::path::Path;
 
@@ -189,8 +192,25 @@ fn seconds(task: &Task<'_>) -> Vec<f64> {
         .collect()
 }
 
+/// The bundled font (DejaVu Sans 2.37).
+const SANS: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+/// Registers [`SANS`] as plotters' `sans-serif` (once per process).
+fn register_fonts() -> Res {
+    static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *ONCE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, SANS).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err("the bundled font assets/fonts/DejaVuSans.ttf could not be parsed".into())
+    }
+}
+
 macro_rules! render {
     ($dir:expr, $stem:expr, $size:expr, |$root:ident| $body:expr) => {{
+        register_fonts()?;
         let png = $dir.join(format!("{}.png", $stem));
         {
             let $root = BitMapBackend::new(&png, $size).into_drawing_area();
@@ -500,4 +520,45 @@ pub fn sweep_figure(dir: &Path, points: &[SweepPoint]) -> Res {
         r
     })?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Draws Fig. 9 from synthetic points with the bundled font: text
+    /// rendering fails (an error, not a blank figure) when no font is
+    /// registered, so this proves that figures need no system font. `.ci/run`
+    /// runs it with fontconfig out of reach.
+    #[test]
+    fn draws_a_figure_with_the_bundled_font() {
+        let dir = std::env::temp_dir().join(format!("dgcc-plots-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut points = Vec::new();
+        for param in ["alpha", "gamma", "lambda_min", "eta", "sigma_qp"] {
+            for (i, value) in [0.1, 0.4, 0.7].into_iter().enumerate() {
+                for period in ["normal", "uu-fault", "ub-fault", "concurrent"] {
+                    points.push(SweepPoint {
+                        param,
+                        value,
+                        period,
+                        mean: 2.0 + i as f64 * 0.1,
+                        floor_uu: Some(0.1),
+                        floor_ub: Some(0.2),
+                        lambda_uu: Some(0.8),
+                        lambda_ub: Some(0.9),
+                    });
+                }
+            }
+        }
+        sweep_figure(&dir, &points).unwrap();
+        let png = std::fs::read(dir.join("fig9_sensitivity.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        let svg = std::fs::read_to_string(dir.join("fig9_sensitivity.svg")).unwrap();
+        assert!(
+            svg.contains("(a) Normal"),
+            "the SVG carries the panel titles"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

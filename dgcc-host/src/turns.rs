@@ -1,0 +1,178 @@
+//! Turn epochs and straight legs (the manoeuvre evaluation of spec §11).
+//!
+//! A UAV's *turn epochs* are those within `margin_s` (10 s) of an epoch at
+//! which its true heading rate exceeds `rate_deg_s` (1 deg/s); the others
+//! are its *straight* epochs. The heading is `atan2(v_e, v_n)` of the true
+//! horizontal velocity, and its rate at epoch `k` is the wrapped heading
+//! change from epoch `k - 1` to `k` over their time difference (the first
+//! epoch of a UAV takes the rate of the second). Epochs before `from_epoch`
+//! (the end of convergence) are in neither set.
+//!
+//! The sets are per UAV (the formation turns with per-UAV delays), so they
+//! are returned as dataset periods `turn` and `straight` with `uav` set.
+
+use std::f64::consts::PI;
+
+use crate::dataset::{Period, TruthRow};
+
+/// Period name of the turn epochs.
+pub const TURN: &str = "turn";
+/// Period name of the straight-leg epochs.
+pub const STRAIGHT: &str = "straight";
+/// Heading-rate threshold of a turn, deg/s (spec §11).
+pub const RATE_DEG_S: f64 = 1.0;
+/// Margin around a turning epoch, s (spec §11).
+pub const MARGIN_S: f64 = 10.0;
+
+/// Wraps an angle difference to `(-pi, pi]`.
+fn wrap(a: f64) -> f64 {
+    let mut a = a % (2.0 * PI);
+    if a > PI {
+        a -= 2.0 * PI;
+    } else if a <= -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+/// Per UAV, the sorted epochs of its truth and whether each is a turn epoch
+/// (`rate_deg_s` and `margin_s` as in the module docs).
+fn classify(truth: &[TruthRow], uav: usize, rate_deg_s: f64, margin_s: f64) -> Vec<(u32, bool)> {
+    let mut rows: Vec<&TruthRow> = truth.iter().filter(|r| r.uav == uav).collect();
+    rows.sort_by_key(|r| r.epoch);
+    let heading = |r: &TruthRow| r.state.vel[0].atan2(r.state.vel[1]);
+    let rate: Vec<f64> = (0..rows.len())
+        .map(|k| {
+            let (a, b) = match k {
+                0 if rows.len() > 1 => (rows[0], rows[1]),
+                0 => return 0.0,
+                _ => (rows[k - 1], rows[k]),
+            };
+            let dt = b.t_s - a.t_s;
+            if dt > 0.0 {
+                wrap(heading(b) - heading(a)).abs() / dt
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let limit = rate_deg_s.to_radians();
+    let turning: Vec<f64> = rows
+        .iter()
+        .zip(&rate)
+        .filter(|(_, w)| **w > limit)
+        .map(|(r, _)| r.t_s)
+        .collect();
+    // Two-pointer sweep: is there a turning time within margin_s of t?
+    let mut j = 0usize;
+    rows.iter()
+        .map(|r| {
+            while j < turning.len() && turning[j] < r.t_s - margin_s {
+                j += 1;
+            }
+            let near = j < turning.len() && turning[j] <= r.t_s + margin_s;
+            (r.epoch, near)
+        })
+        .collect()
+}
+
+/// Half-open epoch windows of the consecutive epochs with `flag`.
+fn windows(marks: &[(u32, bool)], flag: bool, from_epoch: u32) -> Vec<[u32; 2]> {
+    let mut out: Vec<[u32; 2]> = Vec::new();
+    for &(e, f) in marks.iter().filter(|m| m.0 >= from_epoch) {
+        if f != flag {
+            continue;
+        }
+        match out.last_mut() {
+            Some(w) if w[1] == e => w[1] = e + 1,
+            _ => out.push([e, e + 1]),
+        }
+    }
+    out
+}
+
+/// The `turn` and `straight` periods of every UAV of `truth` from
+/// `from_epoch` on, with the spec's thresholds. A UAV without a turn has no
+/// `turn` period (an empty period is left out).
+pub fn turn_periods(truth: &[TruthRow], uavs: usize, from_epoch: u32) -> Vec<Period> {
+    let mut out = Vec::new();
+    for uav in 0..uavs {
+        let marks = classify(truth, uav, RATE_DEG_S, MARGIN_S);
+        for (name, flag) in [(TURN, true), (STRAIGHT, false)] {
+            let epochs = windows(&marks, flag, from_epoch);
+            if !epochs.is_empty() {
+                out.push(Period {
+                    name: name.into(),
+                    uav: Some(uav),
+                    epochs,
+                });
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::Kinematic;
+
+    /// A UAV at 90 m/s heading north, turning at 3 deg/s over epochs
+    /// [400, 460) of a 10 Hz track.
+    fn track() -> Vec<TruthRow> {
+        let mut psi: f64 = 0.0;
+        (0..1000u32)
+            .map(|k| {
+                if (400..460).contains(&k) {
+                    psi += 0.3f64.to_radians();
+                }
+                TruthRow {
+                    epoch: k,
+                    t_s: f64::from(k) / 10.0,
+                    uav: 0,
+                    state: Kinematic {
+                        pos: [0.0; 3],
+                        vel: [90.0 * psi.sin(), 90.0 * psi.cos(), 0.0],
+                    },
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_turn_and_its_ten_second_margin() {
+        let p = turn_periods(&track(), 1, 300);
+        assert_eq!(p.len(), 2);
+        assert_eq!(p[0].name, TURN);
+        // Rates above 1 deg/s at epochs 400..=459; 10 s = 100 epochs around.
+        assert_eq!(p[0].epochs, vec![[300, 560]]);
+        assert_eq!(p[1].name, STRAIGHT);
+        assert_eq!(p[1].epochs, vec![[560, 1000]]);
+        let late = turn_periods(&track(), 1, 0);
+        assert_eq!(late[1].epochs, vec![[0, 300], [560, 1000]]);
+    }
+
+    #[test]
+    fn heading_wraps_through_north() {
+        assert!((wrap(2.0 * PI - 0.01) + 0.01).abs() < 1e-12);
+        assert!((wrap(-2.0 * PI + 0.01) - 0.01).abs() < 1e-12);
+        // A slow drift through 360 deg is no turn.
+        let rows: Vec<TruthRow> = (0..200u32)
+            .map(|k| {
+                let psi = (-0.5 + 0.005 * f64::from(k)).to_radians();
+                TruthRow {
+                    epoch: k,
+                    t_s: f64::from(k) / 10.0,
+                    uav: 0,
+                    state: Kinematic {
+                        pos: [0.0; 3],
+                        vel: [psi.sin(), psi.cos(), 0.0],
+                    },
+                }
+            })
+            .collect();
+        let p = turn_periods(&rows, 1, 0);
+        assert_eq!(p.len(), 1);
+        assert_eq!(p[0].name, STRAIGHT);
+    }
+}
