@@ -3,125 +3,14 @@
 //!
 //! Nothing here allocates or panics on data: [`encode`] and
 //! [`Signer::encode`] write into the caller's buffer and return the used
-//! length, [`Receiver::receive`] decodes one frame from a byte slice in a
-//! streaming fashion (no copy, no scratch buffer) and returns a checked
-//! [`Message`] or a [`WireError`], counting every drop by reason in
-//! [`WireDrops`]; [`Receiver::receive_into`] does the same into a caller's
-//! message (no 1380-byte message moved around for `f32`, `N = 18`).
+//! length; [`Receiver::receive`] (or [`Receiver::receive_into`], which
+//! decodes into the caller's message) decodes and checks one frame and
+//! returns a checked [`Message`] or a [`WireError`], counted in
+//! [`WireDrops`]. [`content_len`] and [`max_frame_len`] give the sizes.
 //!
-//! # Cost
-//!
-//! Decoding makes one pass over the frame per COBS block (a block's data
-//! bytes are contiguous in the frame): framing, length and CRC together, the
-//! CRC checked by its residue (the CRC of content and CRC is a constant);
-//! then the scalars are read straight out of the blocks into the message
-//! (signed frames: one more pass for the tag). Encoding stages the frame
-//! bytes in a 128-byte chunk on the stack, which goes through the CRC (and
-//! the tag) and is COBS-copied a run at a time. The CRC-32 is table-driven,
-//! sliced by 4 (4 KiB of tables in flash), and finds zero bytes on the way.
-//! On the Cortex-M4F (`dgcc-fw`, `f32`, `L = 3`) an encode takes about 9k
-//! instructions and a decode about 15k plus the content check's Cholesky
-//! factorisation (about 10k).
-//!
-//! # Frame layout
-//!
-//! Before COBS (all multi-byte integers and floats little-endian; `S` is the
-//! scalar size, 4 for `f32` and 8 for `f64`; `v` is the varint length of the
-//! epoch, 1 to 5 bytes):
-//!
-//! ```text
-//!  offset            size        field
-//!  0                 1           format: 0xD0 | f64 << 1 | auth   (0xD0 f32, 0xD1 f32 signed,
-//!                                                                  0xD2 f64, 0xD3 f64 signed)
-//!  1                 1           N, the state dimension (6 L)
-//!  --- postcard payload: a tuple, no length prefixes --------------------------------
-//!  2                 1           sender (u8)
-//!  3                 v           epoch (u32, postcard varint: 7 bits a byte, low first)
-//!  3+v               S           trace_p = tr P
-//!  3+v+S             N S         x[0], ..., x[N-1]
-//!  3+v+(N+1)S        N(N+1)/2 S  info = P^-1, upper triangle row by row:
-//!                                (0,0) (0,1) .. (0,N-1) (1,1) (1,2) .. (N-1,N-1)
-//!  --- signed frames only -----------------------------------------------------------
-//!  p                 8           counter (u64), strictly increasing per sender
-//!  p+8               16          tag = HMAC-SHA256(key, bytes 0 .. p+8)[0..16]
-//!  --- always -----------------------------------------------------------------------
-//!  end-4             4           CRC-32/ISO-HDLC (the zlib / Ethernet CRC) of every byte before it
-//! ```
-//!
-//! then COBS-encoded (no 0x00 inside) and closed by one 0x00 delimiter. The
-//! receiver mirrors the upper triangle into the lower one, so a symmetric
-//! `info` (as [`Message::from_posterior`] makes it) round-trips bit-exactly.
-//!
-//! # Sizes
-//!
-//! [`content_len`] is the exact length before COBS; [`max_frame_len`] bounds
-//! the frame on the wire (COBS adds 1 byte plus at most 1 per 254, and the
-//! delimiter) and is a `const fn` of plain numbers, usable as an array
-//! length: `[u8; wire::max_frame_len(4, 18, Auth::None)]`. For `L = 3`
-//! (`N = 18`, 190 scalars):
-//!
-//! | scalar | auth | content (v = 1..5) | max frame | 10 Hz, 1 UAV          | 10 Hz, 3 UAVs         |
-//! |--------|------|--------------------|-----------|-----------------------|-----------------------|
-//! | f32    | none | 768..772 B         | 777 B     | 7770 B/s, 62.2 kbit/s | 23310 B/s, 186.5 kbit/s |
-//! | f32    | HMAC | 792..796 B         | 801 B     | 8010 B/s, 64.1 kbit/s | 24030 B/s, 192.2 kbit/s |
-//! | f64    | none | 1528..1532 B       | 1540 B    | 15400 B/s, 123.2 kbit/s | 46200 B/s, 369.6 kbit/s |
-//! | f64    | HMAC | 1552..1556 B       | 1564 B    | 15640 B/s, 125.1 kbit/s | 46920 B/s, 375.4 kbit/s |
-//!
-//! (`tests/wire.rs` asserts these numbers.) COBS adds 1 byte plus 1 per
-//! run of 254 bytes without a zero; frames of real messages measure
-//! 772..775 B (f32) and 1533..1537 B (f64) unsigned, 24 B more signed.
-//!
-//! # Checks, in order
-//!
-//! COBS framing ([`WireError::BadFraming`]), CRC ([`WireError::BadCrc`]),
-//! format byte ([`WireError::WrongFormat`]; an unsigned frame at a receiver
-//! holding a key is [`WireError::BadTag`]), `N` and the length
-//! ([`WireError::WrongDimension`]), the tag ([`WireError::BadTag`]), the
-//! payload parse (exactly `N`: [`WireError::WrongDimension`]), the sender
-//! ([`WireError::UnknownSender`]), the counter ([`WireError::Replayed`]),
-//! the content ([`Message::check_content`]: [`WireError::NonFinite`],
-//! [`WireError::NotPositiveDefinite`]), the epoch ([`WireError::Stale`],
-//! [`WireError::Duplicate`]). The tag is checked before anything of the
-//! payload is parsed.
-//!
-//! # Replay rule (signed frames)
-//!
-//! A receiver keeps, per sender, the counter of the last authentic frame
-//! (correct tag, right size, known sender). A frame is accepted only if its
-//! counter is strictly greater; an authentic frame advances the table even
-//! if its content or epoch is then refused, and nothing else does (a forged
-//! or corrupted frame cannot move it). The table is `[Option<u64>; L]`.
-//! Independently, per sender, the epoch of the last accepted message must
-//! increase ([`WireError::Stale`] / [`WireError::Duplicate`]); this is the
-//! only replay protection of unsigned frames.
-//!
-//! Compared with MAVLink 2 signing (48-bit timestamp per (system, component,
-//! link) stream, 48-bit truncated SHA-256 of key + message, `==` tag
-//! comparison, a new stream accepted within one minute of the local clock):
-//! the tag here is 128 bits (forgery 2^-128 a try instead of 2^-48), is an
-//! HMAC (no length-extension structure of a bare `SHA-256(key || m)`), and
-//! is compared in constant time (`hmac`'s `verify_truncated_left`, built on
-//! `subtle`); the counter is 64 bits (no wrap); the rule is the same strict
-//! increase with only authentic frames advancing it. MAVLink's one-minute
-//! window needs a shared clock; here a receiver that restarts with an empty
-//! table would accept one old frame per sender, so a deployment either
-//! persists the table or derives counters from a clock and sets a floor per
-//! sender with [`Receiver::set_counter_floor`] (the equivalent of the
-//! window).
-//!
-//! # Threat model
-//!
-//! The CRC catches link noise (every error of up to 3 bits in a content of
-//! up to 11 KB, i.e. f32 up to `L = 12`, f64 up to `L = 8`;
-//! a flipped COBS code byte breaks the framing or garbles the content and is
-//! caught but for a 2^-32 chance). It is no defence: anyone can forge an
-//! unsigned frame. Signed frames resist an outside attacker who can read,
-//! drop, replay, reorder and inject frames but lacks the swarm key: he can
-//! drop and delay (delay is bounded by the epoch check downstream) but not
-//! forge, alter or replay. The key is per swarm, so a captured UAV can
-//! impersonate any other (per-sender keys would fix that at the cost of key
-//! distribution). Frames are authenticated, not encrypted: positions are
-//! readable.
+//! The frame layout, the order of the checks, the sizes, the cost, the
+//! replay rule of signed frames ([`Receiver::set_counter_floor`]) and the
+//! threat model are documented in `docs/wire.md`.
 
 use crate::fusion::{Checked, Message, Rejection};
 use crate::real::Real;
@@ -1128,7 +1017,7 @@ impl<const L: usize> Receiver<L> {
     /// [`crate::Node::fuse`]. A refused frame is counted in
     /// [`Receiver::drops`] and changes nothing else, except that an
     /// authentic signed frame advances its sender's counter (see the
-    /// module's replay rule). A wrapper of [`Receiver::receive_into`].
+    /// replay rule in `docs/wire.md`). A wrapper of [`Receiver::receive_into`].
     pub fn receive<T: WireScalar, const N: usize>(
         &mut self,
         frame: &[u8],
