@@ -84,7 +84,7 @@ impl Algorithm {
         Algorithm::MccEkf,
     ];
 
-    /// The stable name used in every output file (FORMATS.md).
+    /// The stable name used in every output file (docs/formats.md).
     pub const fn name(self) -> &'static str {
         match self {
             Algorithm::SEkf => "s-ekf",

@@ -1,7 +1,7 @@
 //! Fast Covariance Intersection in information form (spec §6, Niehsen 2002).
 //!
 //! A [`Message`] carries a UAV's local posterior as its information matrix
-//! `Y = P^-1` plus `tr P` for the weights (the spec's [choice]): the sender
+//! `Y = P^-1` plus `tr P` for the weights (the spec's \[choice\]): the sender
 //! needs `Y` for its own fusion anyway, so every receiver saves one
 //! inversion per neighbour.
 

@@ -6,7 +6,7 @@
 //! The DGCC-AKF family of distributed Kalman filters for a UAV swarm that
 //! ranges to ground pseudolite stations (U-B, as single differences) and to
 //! each other (U-U), with no allocator, no `unsafe` and no panics on data.
-//! The mathematics is `shared/spec/DGCC-AKF.md`; section numbers (§) refer to it.
+//! The mathematics is `docs/algorithm.md` ("the spec"); section numbers (§) refer to it.
 //!
 //! One epoch of one UAV, in the order of spec §6a:
 //!

@@ -29,7 +29,7 @@ pub struct Kinematic<T> {
     pub vel: [T; 3],
 }
 
-/// What a filter reports for its own UAV (spec §6a; FORMATS.md `estimates.csv`).
+/// What a filter reports for its own UAV (spec §6a; docs/formats.md `estimates.csv`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Estimate<T> {
@@ -38,7 +38,7 @@ pub struct Estimate<T> {
     /// `sqrt(tr)` of the own 3x3 position block of P, m.
     pub pos_std_m: T,
     /// The own 3x3 position block of P, upper triangle row by row:
-    /// `[ee, en, eu, nn, nu, uu]`, m^2 (FORMATS.md `cov_*_m2`).
+    /// `[ee, en, eu, nn, nu, uu]`, m^2 (docs/formats.md `cov_*_m2`).
     pub pos_cov_m2: [T; 6],
 }
 
@@ -61,7 +61,7 @@ pub enum PredictReport<T> {
 pub struct GroupReport<T> {
     /// Rows in the group.
     pub rows: u8,
-    /// Per-link std implied by the R the update used (FORMATS.md), m.
+    /// Per-link std implied by the R the update used (docs/formats.md), m.
     pub sigma_m: T,
     /// The compensation coefficient (DCC-AKF, DGCC-AKF only).
     pub lambda: Option<T>,

@@ -35,7 +35,7 @@ pub(crate) fn uniform<T: Real, const M: usize>(m: usize, var: T) -> SMatrix<T, M
 }
 
 /// The per-link standard deviations implied by an R over the epoch's rows,
-/// as FORMATS.md defines them for `estimates.csv`: `sigma_uu =
+/// as docs/formats.md defines them for `estimates.csv`: `sigma_uu =
 /// sqrt(mean diag over U-U rows)`, `sigma_ub = sqrt(mean diag over the
 /// single differences / 2)`; `None` for a group without rows.
 pub(crate) fn implied_sigmas<T: Real, const M: usize>(

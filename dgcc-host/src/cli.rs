@@ -23,7 +23,7 @@ use crate::sim::replay::redraw_uu;
 use crate::sim::trajectory::{self, RoutePlan};
 
 /// DGCC-AKF host harness: simulate the paper's scenarios, run the eight
-/// filters on FORMATS.md datasets, reproduce the paper's Tables 4-5 and
+/// filters on docs/formats.md datasets, reproduce the paper's Tables 4-5 and
 /// Figures 6-9.
 #[derive(Debug, Parser)]
 #[command(name = "dgcc", version, about, long_about = None)]
@@ -35,9 +35,9 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Write one Monte Carlo run of a scenario of spec §9 as a FORMATS.md dataset.
+    /// Write one Monte Carlo run of a scenario of spec §9 as a docs/formats.md dataset.
     Simulate(SimulateArgs),
-    /// Run algorithms on a FORMATS.md dataset; estimates.csv, and with
+    /// Run algorithms on a docs/formats.md dataset; estimates.csv, and with
     /// truth.csv runs.csv and summary.csv.
     Run(RunArgs),
     /// The paper's Tables 4 and 5 (and Figs. 6-8) by Monte Carlo.
@@ -170,7 +170,7 @@ impl ParamArgs {
 /// `dgcc run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Dataset directory (FORMATS.md).
+    /// Dataset directory (docs/formats.md).
     pub dataset: PathBuf,
     /// Algorithm name (s-ekf, d-ekf, d-akf, dcc-akf, dg-akf, dgcc-akf,
     /// vbakf, mcc-ekf), a comma-separated list, or `all`.

@@ -1,7 +1,8 @@
-//! Host harness for dgcc: datasets (FORMATS.md), simulation of the paper's
+//! Host harness for dgcc: datasets (docs/formats.md), simulation of the paper's
 //! scenarios (spec §9), Monte Carlo, statistics, reports and plots.
 //!
 //! The filter itself lives in `dgcc-core`; this crate only drives it.
+//! "The spec" and section numbers (§) refer to `docs/algorithm.md`.
 
 pub mod cli;
 pub mod dataset;

@@ -183,7 +183,7 @@ pub struct RunResult {
     pub counts: engine::RunCounts,
 }
 
-/// Writes `x` with 9 significant digits (FORMATS.md's lambda format).
+/// Writes `x` with 9 significant digits (docs/formats.md's lambda format).
 pub fn sig9(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {
         return format!("{x}");
@@ -197,7 +197,7 @@ pub fn sig9(x: f64) -> String {
     }
 }
 
-/// The header of `estimates.csv` (FORMATS.md).
+/// The header of `estimates.csv` (docs/formats.md).
 pub const ESTIMATES_HEADER: &str = "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu";
 
 fn estimate_line(s: &mut String, name: &str, run: u32, prep: &Prepared, o: &Output) {

@@ -1,4 +1,4 @@
-//! Output files: `runs.csv`, `summary.csv` (FORMATS.md, exact columns), the
+//! Output files: `runs.csv`, `summary.csv` (docs/formats.md, exact columns), the
 //! `RMS3D(t)` series, and the Markdown tables of the paper's layout (Table 4
 //! and Table 5) with the paper's own numbers beside ours.
 
@@ -8,9 +8,9 @@ use dgcc_core::Algorithm;
 
 use crate::montecarlo::{Acc, SummaryRow, Task};
 
-/// `runs.csv` header (FORMATS.md).
+/// `runs.csv` header (docs/formats.md).
 pub const RUNS_HEADER: &str = "algo,run,uav,period,rms3d_m";
-/// `summary.csv` header (FORMATS.md).
+/// `summary.csv` header (docs/formats.md).
 pub const SUMMARY_HEADER: &str = "algo,uav,period,mean_m,p95_m,ci95_lo_m,ci95_hi_m,dz,effect,p_holm,significant,better_than_dgcc";
 
 fn uav_name(u: Option<usize>) -> String {
@@ -598,7 +598,7 @@ pub fn table5_md(rows: &[SummaryRow], runs: usize, epochs: u32) -> String {
 mod tests {
     use super::*;
 
-    /// The column lists of FORMATS.md ("Outputs"), copied verbatim.
+    /// The column lists of docs/formats.md ("Outputs"), copied verbatim.
     #[test]
     fn headers_are_formats_md() {
         assert_eq!(

@@ -1,7 +1,7 @@
 //! Errors of the dataset reader, writer and validator.
 //!
 //! Every error about the content of a dataset carries a [`Location`]: the file
-//! name (as in FORMATS.md, e.g. `ub.csv`), the 1-based line as in the file
+//! name (as in docs/formats.md, e.g. `ub.csv`), the 1-based line as in the file
 //! (the header is line 1 when nothing precedes it; blank and `#` lines count),
 //! and, when one column is at fault, its 1-based index in the file and its
 //! name. Messages read like

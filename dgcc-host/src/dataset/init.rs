@@ -1,4 +1,4 @@
-//! The least-squares start of DGCC-AKF.md §9, for datasets without `init.csv`.
+//! The least-squares start of docs/algorithm.md §9, for datasets without `init.csv`.
 //!
 //! 1. **Single-epoch fix** of UAV `i` at an epoch where it has ranges to at
 //!    least [`InitOptions::min_stations`] stations: Gauss-Newton on the
@@ -89,7 +89,7 @@ pub struct InitFix {
 /// Why no least-squares start exists.
 #[derive(Debug, thiserror::Error)]
 pub enum InitError {
-    /// The dataset breaks a FORMATS.md rule.
+    /// The dataset breaks a docs/formats.md rule.
     #[error("cannot start from an invalid dataset: {0}")]
     Dataset(#[from] DatasetError),
     /// The options are unusable.
@@ -138,7 +138,7 @@ struct Obs {
     range: f64,
 }
 
-/// The least-squares start of DGCC-AKF.md §9 (see the module docs).
+/// The least-squares start of docs/algorithm.md §9 (see the module docs).
 pub fn least_squares_init_with(ds: &Dataset, opts: &InitOptions) -> Result<InitFix, InitError> {
     ds.validate()?;
     if opts.fixes == 0 || opts.min_stations < 4 || opts.max_iterations == 0 {
@@ -376,7 +376,7 @@ mod tests {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
 
-    /// The site table of DGCC-AKF.md §9.
+    /// The site table of docs/algorithm.md §9.
     const SITE: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 
     /// Three straight lines at 4500 m and 90 m/s, 10 Hz.

@@ -1,11 +1,11 @@
-//! Datasets in the FORMATS.md layout: reading, writing, validation, the
+//! Datasets in the docs/formats.md layout: reading, writing, validation, the
 //! WGS-84 -> ENU conversion of geodetic sites, and the least-squares start of
-//! DGCC-AKF.md §9 for datasets without `init.csv`.
+//! docs/algorithm.md §9 for datasets without `init.csv`.
 //!
 //! * [`read_dataset`] reads a dataset directory into a [`Dataset`]; every
-//!   bad-input rule of FORMATS.md is an error naming file, line and column
+//!   bad-input rule of docs/formats.md is an error naming file, line and column
 //!   ([`DatasetError`], [`Location`]).
-//! * [`write_dataset`] writes the exact FORMATS.md layout; write-then-read
+//! * [`write_dataset`] writes the exact docs/formats.md layout; write-then-read
 //!   gives back the same dataset.
 //! * [`Dataset::validate`] checks an in-memory dataset (e.g. a simulated one)
 //!   against the same rules.

@@ -1,4 +1,4 @@
-//! The in-memory form of a FORMATS.md dataset (one directory).
+//! The in-memory form of a docs/formats.md dataset (one directory).
 //!
 //! Units: metres, seconds, metres per second; positions in the dataset's local
 //! ENU frame (spec §1). Ids are 0-based. The reader guarantees every invariant

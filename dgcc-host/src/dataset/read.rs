@@ -1,4 +1,4 @@
-//! Reading a dataset directory (FORMATS.md).
+//! Reading a dataset directory (docs/formats.md).
 //!
 //! CSV dialect: UTF-8 (a leading byte-order mark is skipped), comma separated,
 //! no quoting; spaces around a field are ignored; blank lines and lines whose
@@ -33,7 +33,7 @@ use super::validate::*;
 /// and `truth.csv` are then taken to be in that ENU frame.
 ///
 /// Rows are returned sorted by (epoch, uav, station|peer) (truth: by epoch,
-/// uav), `init` indexed by UAV id. Every rule of FORMATS.md "Bad input" is
+/// uav), `init` indexed by UAV id. Every rule of docs/formats.md "Bad input" is
 /// checked; the first violation is returned with its file, line and column,
 /// and nothing is returned half-loaded.
 pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {

@@ -1,4 +1,4 @@
-//! Reader, writer and validator tests: every bad-input rule of FORMATS.md with
+//! Reader, writer and validator tests: every bad-input rule of docs/formats.md with
 //! the file, line and column it must name, and write-then-read round trips.
 
 use std::path::{Path, PathBuf};

@@ -1,4 +1,4 @@
-//! The FORMATS.md rules, shared by the reader (locations in the file) and
+//! The docs/formats.md rules, shared by the reader (locations in the file) and
 //! [`Dataset::validate`] (locations as [`write_dataset`](super::write_dataset)
 //! would write them).
 //!
@@ -473,7 +473,7 @@ fn check_sorted<K: PartialOrd + std::fmt::Debug>(
 }
 
 impl Dataset {
-    /// Checks every FORMATS.md rule and every invariant stated in `model.rs`
+    /// Checks every docs/formats.md rule and every invariant stated in `model.rs`
     /// (sorted rows, sorted site, `init` indexed by UAV id). Locations are
     /// those [`write_dataset`](super::write_dataset) would write: row `i` of
     /// `ub` is `ub.csv` line `i + 2`, columns in the documented order.

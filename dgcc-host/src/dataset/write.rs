@@ -1,4 +1,4 @@
-//! Writing a dataset directory (FORMATS.md).
+//! Writing a dataset directory (docs/formats.md).
 //!
 //! Numbers are written with Rust's `{}` for `f64`, the shortest decimal that
 //! reads back to the same `f64` (never an exponent; `3` for 3.0), so

@@ -23,9 +23,9 @@ pub enum Scalar {
 /// and per-node epoch times against the budget.
 #[derive(Clone, Debug, clap::Args)]
 pub struct SwarmArgs {
-    /// Dataset directory (FORMATS.md).
+    /// Dataset directory (docs/formats.md).
     pub dataset: PathBuf,
-    /// Algorithm (any cooperative one; FORMATS.md names).
+    /// Algorithm (any cooperative one; docs/formats.md names).
     #[arg(long, default_value = "dgcc-akf")]
     pub algo: String,
     /// Scalar type of the filters and of the frames.

@@ -123,7 +123,7 @@ pub enum SwarmError {
     },
 }
 
-/// One row of `estimates.csv` (FORMATS.md), widened to `f64`.
+/// One row of `estimates.csv` (docs/formats.md), widened to `f64`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EstimateRow {
     pub algo: Algorithm,
@@ -792,7 +792,7 @@ fn opt(v: Option<f64>, prec: usize) -> String {
     v.map_or(String::new(), |v| format!("{v:.prec$}"))
 }
 
-/// `estimates.csv` of FORMATS.md.
+/// `estimates.csv` of docs/formats.md.
 pub fn estimates_csv(rows: &[EstimateRow]) -> String {
     let mut s = String::from(
         "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu\n",
