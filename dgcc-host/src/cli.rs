@@ -11,14 +11,18 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand};
 use dgcc_core::{Algorithm, Params};
 
+use crate::consistency::{self, ConsistencyRow};
 use crate::dataset::Period;
 use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::engine::{Prepared, Start};
+use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
     self, Acc, Grid, McOptions, SummaryRow, Task, Variant, cells, eval_periods,
 };
 use crate::report;
-use crate::sim::observe::{FaultModel, Scenario, SimConfig, UuFault, simulate, simulate_on_truth};
+use crate::sim::observe::{
+    FaultModel, Scenario, SimConfig, Twin, UuFault, simulate, simulate_on_truth,
+};
 use crate::sim::replay::redraw_uu;
 use crate::sim::trajectory::{self, RoutePlan};
 
@@ -189,6 +193,15 @@ pub struct RunArgs {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
+    /// The dataset's fault-free twin (same truth, epochs and noise, no
+    /// fault; spec §11): D-EKF runs on it with the same --mc and seed, and
+    /// fault_cost.csv / fault_cost.md are written. Needs truth.csv in both.
+    #[arg(long)]
+    pub twin: Option<PathBuf>,
+    /// The dataset with exactly its faulty rows removed (clairvoyant
+    /// exclusion, spec §11): D-EKF runs on it too, for the clairvoyant cost.
+    #[arg(long, requires = "twin")]
+    pub clairvoyant: Option<PathBuf>,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -369,6 +382,120 @@ fn replay_evaluation_periods(periods: &[Period]) -> Vec<Period> {
         .collect()
 }
 
+/// Writes `consistency.csv` and `consistency.md` of one task into `dir`.
+fn write_consistency(
+    dir: &Path,
+    name: &str,
+    rows: &[ConsistencyRow],
+    runs: usize,
+) -> Result<String, String> {
+    write_file(
+        &dir.join("consistency.csv"),
+        &consistency::consistency_csv(rows),
+    )?;
+    let md = consistency::consistency_md(&[(name, rows)], runs);
+    write_file(&dir.join("consistency.md"), &md)?;
+    Ok(md)
+}
+
+/// Writes `fault_cost.csv` and `fault_cost.md` of one fault family into `dir`.
+fn write_fault_cost(
+    dir: &Path,
+    family: &str,
+    rows: &[FaultCostRow],
+    runs: usize,
+) -> Result<String, String> {
+    write_file(
+        &dir.join("fault_cost.csv"),
+        &faultcost::fault_cost_csv(rows),
+    )?;
+    let md = faultcost::fault_cost_md(family, rows, runs);
+    write_file(&dir.join("fault_cost.md"), &md)?;
+    Ok(md)
+}
+
+/// Largest truth difference accepted between a dataset and its twin, m
+/// (both are written with 6 decimals).
+const TWIN_TRUTH_TOLERANCE_M: f64 = 1e-6;
+
+/// The Monte Carlo task of a dataset's twin (`what`: `twin` or
+/// `clairvoyant`, read from `path`) for `dgcc run --twin`: the faulted
+/// task's grid, periods and cells, after checking that the twin has the
+/// same UAVs, truth epochs and truth; run 0 as recorded, run k >= 1 with
+/// every U-U row redrawn fault-free from the truth with the same seed (the
+/// twin has no fault; the clairvoyant twin has no faulty row left).
+fn dataset_twin_task<'a>(
+    what: &str,
+    path: &Path,
+    ds: &'a Dataset,
+    faulted: &Task<'_>,
+    seed: u64,
+    variants: Vec<Variant>,
+) -> Result<Task<'a>, String> {
+    let bad = |why: String| format!("--{what} {}: {why}", path.display());
+    if ds.truth.is_none() {
+        return Err(bad("has no truth.csv".into()));
+    }
+    let g = &faulted.grid;
+    let (first, last) = (g.epochs[0], g.epochs[g.epochs.len() - 1]);
+    let grid = Grid::from_dataset(ds, first, last)
+        .ok_or_else(|| bad(format!("has no truth epoch in [{first}, {last}]")))?;
+    if grid.uavs != g.uavs {
+        return Err(bad(format!(
+            "has {} UAVs, the dataset {}",
+            grid.uavs, g.uavs
+        )));
+    }
+    if grid.epochs != g.epochs {
+        let k = grid
+            .epochs
+            .iter()
+            .zip(&g.epochs)
+            .position(|(a, b)| a != b)
+            .unwrap_or(grid.epochs.len().min(g.epochs.len()));
+        return Err(bad(format!(
+            "its truth epochs differ from the dataset's ({} vs {} evaluation epochs in [{first}, {last}], first difference at index {k})",
+            grid.epochs.len(),
+            g.epochs.len()
+        )));
+    }
+    if let Some(i) = (0..g.truth.len()).find(|&i| {
+        (0..3).any(|a| (grid.truth[i][a] - g.truth[i][a]).abs() > TWIN_TRUTH_TOLERANCE_M)
+    }) {
+        return Err(bad(format!(
+            "its truth differs from the dataset's at epoch {} uav {}",
+            g.epochs[i / g.uavs],
+            i % g.uavs
+        )));
+    }
+    let prep = Prepared::new(ds, None).map_err(|e| bad(e.to_string()))?;
+    let start = Start::from_dataset(ds, &prep).map_err(|e| bad(e.to_string()))?;
+    if start.epoch > first {
+        return Err(bad(format!(
+            "its filters start at epoch {}, after the dataset's first evaluated epoch {first}",
+            start.epoch
+        )));
+    }
+    let name = format!("{} ({what})", ds.meta.name);
+    Ok(Task {
+        name,
+        grid: g.clone(),
+        periods: faulted.periods.clone(),
+        cells: faulted.cells.clone(),
+        variants,
+        make: Box::new(move |k| {
+            if k == 0 {
+                Ok((prep.clone(), start.clone()))
+            } else {
+                let truth = ds.truth.as_deref().unwrap_or_default();
+                let uu = redraw_uu(ds, truth, seed, k, None).map_err(|e| e.to_string())?;
+                let p = Prepared::new(ds, Some(&uu)).map_err(|e| e.to_string())?;
+                Ok((p, start.clone()))
+            }
+        }),
+    })
+}
+
 fn cmd_run(a: &RunArgs) -> Result<(), String> {
     let ds = read_dataset(&a.dataset).map_err(|e| e.to_string())?;
     let algos = parse_algos(&a.algo)?;
@@ -379,6 +506,11 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
     if a.mc > 1 && ds.truth.is_none() {
         return Err(
             "--mc > 1 needs truth.csv in the dataset (the U-U rows are redrawn from it)".into(),
+        );
+    }
+    if a.twin.is_some() && ds.truth.is_none() {
+        return Err(
+            "--twin needs truth.csv in the dataset (the fault cost is an error ratio)".into(),
         );
     }
     let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
@@ -435,6 +567,27 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
         jobs: a.jobs,
         progress: true,
     };
+    // The twins are read and checked before anything runs.
+    let read = |p: &Path| read_dataset(p).map_err(|e| format!("{}: {e}", p.display()));
+    let twin_ds = a.twin.as_deref().map(read).transpose()?;
+    let clair_ds = a.clairvoyant.as_deref().map(read).transpose()?;
+    let dekf = variants_of(&[Algorithm::DEkf], params);
+    let mut twins = Vec::new();
+    for (what, path, ds) in [
+        ("twin", &a.twin, &twin_ds),
+        ("clairvoyant", &a.clairvoyant, &clair_ds),
+    ] {
+        if let (Some(path), Some(ds)) = (path, ds) {
+            twins.push(dataset_twin_task(
+                what,
+                path,
+                ds,
+                &task,
+                a.seed,
+                dekf.clone(),
+            )?);
+        }
+    }
     let mut sink = |s: &str| est.write_all(s.as_bytes());
     let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, Some(&mut sink))?;
     est.flush().map_err(|e| e.to_string())?;
@@ -445,6 +598,23 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
         &a.out.join("rms3d.csv"),
         &report::rms3d_csv(&task, &accs[0]),
     )?;
+    let mut written = vec!["estimates.csv", "runs.csv", "summary.csv", "rms3d.csv"];
+    let cons = consistency::consistency_rows(&task, &accs[0]).map_err(|e| e.to_string())?;
+    write_consistency(&a.out, &task.name, &cons, a.mc as usize)?;
+    written.extend(["consistency.csv", "consistency.md"]);
+    if !twins.is_empty() {
+        let twin_accs = montecarlo::monte_carlo(&twins, &opts, None)?;
+        let run_of = |i: usize| TwinRun {
+            task: &twins[i],
+            accs: &twin_accs[i],
+        };
+        let clair = (twins.len() > 1).then(|| run_of(1));
+        let cost = faultcost::fault_cost_rows(&task, &accs[0], &run_of(0), clair.as_ref())
+            .map_err(|e| e.to_string())?;
+        let md = write_fault_cost(&a.out, &task.name, &cost, a.mc as usize)?;
+        println!("{md}");
+        written.extend(["fault_cost.csv", "fault_cost.md"]);
+    }
     if task.periods.iter().any(|p| p.name == "first-200s") {
         // A replay in the paper's sense: its Tables 6 and 7 beside ours.
         let md = report::replay_md(&rows, a.mc as usize);
@@ -452,7 +622,8 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
         println!("{md}");
     }
     println!(
-        "dgcc: wrote estimates.csv, runs.csv, summary.csv, rms3d.csv to {} ({} runs, periods: {})",
+        "dgcc: wrote {} to {} ({} runs, periods: {})",
+        written.join(", "),
         a.out.display(),
         a.mc,
         task.periods
@@ -464,29 +635,41 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// The name of a scenario's task: the scenario's name, with `-twin`
+/// (fault-free twin) or `-clairvoyant` (faulty rows removed) appended.
+pub fn task_name(sc: Scenario, twin: Twin) -> String {
+    match twin {
+        Twin::Faulted => sc.name().into(),
+        Twin::NoFaults => format!("{}-twin", sc.name()),
+        Twin::DropFaulty => format!("{}-clairvoyant", sc.name()),
+    }
+}
+
 /// A simulated scenario as a Monte Carlo task (common random numbers: run
-/// k is `simulate(scenario, seed, k, epochs)` for every variant).
+/// k is `simulate_on_truth(cfg, scenario, truth, seed, k)` for every
+/// variant), named by [`task_name`]. A twin (`cfg.twin`) has the same
+/// truth, noise and evaluation periods as its faulted scenario.
 pub fn scenario_task<'a>(
     sc: Scenario,
     truth: &'a [crate::dataset::TruthRow],
     seed: u64,
+    cfg: SimConfig,
     variants: Vec<Variant>,
 ) -> Result<Task<'a>, String> {
     let epochs = (truth.len() / trajectory::UAVS) as u32;
-    let ds0 = simulate_on_truth(&SimConfig::default(), sc, truth.to_vec(), seed, 0)
-        .map_err(|e| e.to_string())?;
+    let ds0 = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, 0).map_err(|e| e.to_string())?;
     let grid = Grid::from_dataset(&ds0, 0, epochs.saturating_sub(1)).ok_or("no truth")?;
     let periods = eval_periods(&ds0.meta.periods, &grid);
     let cells = cells(&periods, grid.uavs);
     Ok(Task {
-        name: sc.name().into(),
+        name: task_name(sc, cfg.twin),
         grid,
         periods,
         cells,
         variants,
         make: Box::new(move |k| {
-            let ds = simulate_on_truth(&SimConfig::default(), sc, truth.to_vec(), seed, k)
-                .map_err(|e| e.to_string())?;
+            let ds =
+                simulate_on_truth(&cfg, sc, truth.to_vec(), seed, k).map_err(|e| e.to_string())?;
             let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
             let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
             Ok((prep, start))
@@ -545,6 +728,11 @@ fn threads_of(jobs: usize) -> usize {
     }
 }
 
+/// The fault scenarios `dgcc reproduce` runs with their fault-free twin
+/// and clairvoyant twin (spec §11); adding a scenario here is all it takes
+/// (this list is meant to become `Scenario::FAULT_FAMILIES`).
+pub const FAULT_FAMILIES: &[Scenario] = &[Scenario::Exp1Faults];
+
 fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     if a.mc < 1 {
         return Err("--mc must be at least 1".into());
@@ -559,6 +747,9 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     make_dir(&a.out)?;
     let t0 = Instant::now();
     let truth = trajectory::generate(&RoutePlan::paper(), a.epochs).map_err(|e| e.to_string())?;
+    let cfg = SimConfig::default();
+    // The scenarios first (Table 4's, then every fault family), then the
+    // twins of each family: D-EKF on the fault-free and the clairvoyant data.
     let mut tasks = Vec::new();
     for sc in [
         Scenario::Exp1,
@@ -570,15 +761,31 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
             sc,
             &truth,
             a.seed,
+            cfg,
             variants_of(&report::TABLE4_ALGOS, params),
         )?);
     }
-    tasks.push(scenario_task(
-        Scenario::Exp1Faults,
-        &truth,
-        a.seed,
-        variants_of(&report::TABLE5_ALGOS, params),
-    )?);
+    for &sc in FAULT_FAMILIES {
+        tasks.push(scenario_task(
+            sc,
+            &truth,
+            a.seed,
+            cfg,
+            variants_of(&report::TABLE5_ALGOS, params),
+        )?);
+    }
+    let scenarios = tasks.len();
+    for &sc in FAULT_FAMILIES {
+        for twin in [Twin::NoFaults, Twin::DropFaulty] {
+            tasks.push(scenario_task(
+                sc,
+                &truth,
+                a.seed,
+                SimConfig { twin, ..cfg },
+                variants_of(&[Algorithm::DEkf], params),
+            )?);
+        }
+    }
     let opts = McOptions {
         runs: a.mc,
         jobs: a.jobs,
@@ -586,33 +793,77 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     };
     let accs = montecarlo::monte_carlo(&tasks, &opts, None)?;
     let mc_s = t0.elapsed().as_secs_f64();
+    let runs = a.mc as usize;
     let mut summaries: Vec<Vec<SummaryRow>> = Vec::new();
-    for (t, task) in tasks.iter().enumerate() {
+    let mut cons: Vec<Vec<ConsistencyRow>> = Vec::new();
+    for (t, task) in tasks[..scenarios].iter().enumerate() {
         let rows = montecarlo::summarise(task, &accs[t], Algorithm::DgccAkf.name(), a.seed)?;
+        let c = consistency::consistency_rows(task, &accs[t]).map_err(|e| e.to_string())?;
         let dir = a.out.join(&task.name);
         make_dir(&dir)?;
         write_file(&dir.join("runs.csv"), &report::runs_csv(task, &accs[t]))?;
         write_file(&dir.join("summary.csv"), &report::summary_csv(&rows))?;
         write_file(&dir.join("rms3d.csv"), &report::rms3d_csv(task, &accs[t]))?;
+        write_consistency(&dir, &task.name, &c, runs)?;
         summaries.push(rows);
+        cons.push(c);
+    }
+    let mut costs: Vec<Vec<FaultCostRow>> = Vec::new();
+    for (f, &sc) in FAULT_FAMILIES.iter().enumerate() {
+        let t = scenarios - FAULT_FAMILIES.len() + f;
+        let twin = |i: usize| TwinRun {
+            task: &tasks[scenarios + 2 * f + i],
+            accs: &accs[scenarios + 2 * f + i],
+        };
+        let rows = faultcost::fault_cost_rows(&tasks[t], &accs[t], &twin(0), Some(&twin(1)))
+            .map_err(|e| format!("{}: {e}", sc.name()))?;
+        write_fault_cost(&a.out.join(sc.name()), sc.name(), &rows, runs)?;
+        costs.push(rows);
     }
     let per: Vec<(&str, &[SummaryRow])> = tasks
         .iter()
         .zip(&summaries)
         .map(|(t, r)| (t.name.as_str(), r.as_slice()))
         .collect();
-    let t4 = report::table4_md(&per[..4], a.mc as usize, a.epochs);
-    let t5 = report::table5_md(&summaries[4], a.mc as usize, a.epochs);
+    let t4 = report::table4_md(&per[..4], runs, a.epochs);
+    let exp1f = per
+        .iter()
+        .find(|p| p.0 == Scenario::Exp1Faults.name())
+        .ok_or("exp1-faults is not among the fault families")?;
+    let t5 = report::table5_md(exp1f.1, runs, a.epochs);
+    let families: Vec<faultcost::FamilyTable<'_>> = FAULT_FAMILIES
+        .iter()
+        .enumerate()
+        .map(|(f, sc)| faultcost::FamilyTable {
+            name: sc.name(),
+            summary: &summaries[scenarios - FAULT_FAMILIES.len() + f],
+            cost: &costs[f],
+        })
+        .collect();
+    let faults = faultcost::faults_md(&families, runs, a.epochs);
+    let cons_per: Vec<(&str, &[ConsistencyRow])> = tasks
+        .iter()
+        .zip(&cons)
+        .map(|(t, r)| (t.name.as_str(), r.as_slice()))
+        .collect();
+    let cons_md = consistency::consistency_md(&cons_per, runs);
     let timing = timing_md(&tasks, &accs, mc_s, threads_of(a.jobs));
     write_file(&a.out.join("table4.md"), &t4)?;
     write_file(&a.out.join("table5.md"), &t5)?;
+    write_file(&a.out.join("faults.md"), &faults)?;
+    write_file(&a.out.join("consistency.md"), &cons_md)?;
     if !a.no_plots {
-        crate::plots::reproduce_figures(&a.out, &tasks, &accs, &summaries)?;
+        crate::plots::reproduce_figures(
+            &a.out,
+            &tasks[..scenarios],
+            &accs[..scenarios],
+            &summaries,
+        )?;
     }
     let wall = t0.elapsed().as_secs_f64();
     let timing = format!("{timing}\nTotal with statistics, files and figures: {wall:.1} s.\n");
     write_file(&a.out.join("timing.md"), &timing)?;
-    println!("{t4}\n{t5}\n{timing}");
+    println!("{t4}\n{t5}\n{faults}\n{cons_md}\n{timing}");
     println!("dgcc: wrote {}", a.out.display());
     Ok(())
 }
@@ -672,6 +923,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
         Scenario::Exp1Faults,
         &truth,
         a.seed,
+        SimConfig::default(),
         sv.iter().map(|s| s.2.clone()).collect(),
     )?;
     let opts = McOptions {
@@ -808,6 +1060,7 @@ mod tests {
                 Scenario::Exp3,
                 &truth,
                 9,
+                SimConfig::default(),
                 variants_of(
                     &[Algorithm::SEkf, Algorithm::DEkf, Algorithm::DgccAkf],
                     Params::default(),

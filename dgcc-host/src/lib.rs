@@ -4,9 +4,11 @@
 //! The filter itself lives in `dgcc-core`; this crate only drives it.
 
 pub mod cli;
+pub mod consistency;
 pub mod dataset;
 pub mod dispatch;
 pub mod engine;
+pub mod faultcost;
 pub mod fixtures;
 pub mod montecarlo;
 pub mod plots;

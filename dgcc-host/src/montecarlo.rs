@@ -2,18 +2,22 @@
 //! parallel, folds each job's squared errors into bounded accumulators
 //! (per (variant, UAV, epoch) sums for `RMS3D(t)`, per run and cell the
 //! period RMS), in a fixed order, so the result does not depend on the
-//! thread count; then the summary statistics of `summary.csv`.
+//! thread count; then the summary statistics of `summary.csv`. Every job
+//! also leaves the NEES of each UAV's own position at every evaluation epoch
+//! (spec §11), folded per cell into a [`NeesAcc`].
 //!
 //! A *cell* is a (UAV or pooled `all`, period) pair: every period that
 //! applies to one UAV gives one cell; a period for every UAV gives one cell
 //! per UAV plus the pooled cell (spec §9, Table 4's `uav = all`).
 
 use std::fmt::Write as _;
+use std::io::IsTerminal as _;
 use std::time::{Duration, Instant};
 
 use dgcc_core::{Algorithm, Params};
 use rayon::prelude::*;
 
+use crate::consistency::{NeesAcc, nees3};
 use crate::dataset::{Dataset, Period};
 use crate::engine::{self, Output, Prepared, Start};
 use crate::stats::{self, BcaConfig, EffectLabel};
@@ -172,6 +176,8 @@ struct GroupDiag {
 pub struct RunResult {
     /// Squared 3-D position errors, `[t * uavs + uav]`, m^2.
     pub sq: Vec<f64>,
+    /// NEES of the own position (NaN: undefined), `[t * uavs + uav]`.
+    pub nees: Vec<f64>,
     diag: Vec<[GroupDiag; 2]>,
     /// UAV-epochs processed.
     pub uav_epochs: usize,
@@ -198,7 +204,19 @@ pub fn sig9(x: f64) -> String {
 }
 
 /// The header of `estimates.csv` (FORMATS.md).
-pub const ESTIMATES_HEADER: &str = "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu";
+pub const ESTIMATES_HEADER: &str = "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu,cov_ee_m2,cov_en_m2,cov_eu_m2,cov_nn_m2,cov_nu_m2,cov_uu_m2";
+
+/// The six `cov_*_m2` fields of `estimates.csv` (with their leading
+/// commas), 9 significant digits each, so that small variances keep their
+/// precision and the NEES can be recomputed from the file.
+pub fn cov_fields(cov: &[f64; 6]) -> String {
+    let mut s = String::with_capacity(6 * 16);
+    for v in cov {
+        s.push(',');
+        s.push_str(&sig9(*v));
+    }
+    s
+}
 
 fn estimate_line(s: &mut String, name: &str, run: u32, prep: &Prepared, o: &Output) {
     let ep = &prep.epochs[o.index];
@@ -207,7 +225,7 @@ fn estimate_line(s: &mut String, name: &str, run: u32, prep: &Prepared, o: &Outp
     let lam = |g: Option<f64>| g.map(sig9).unwrap_or_default();
     let _ = writeln!(
         s,
-        "{name},{run},{},{:.6},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{}",
+        "{name},{run},{},{:.6},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{}{}",
         ep.epoch,
         ep.t_s,
         o.uav,
@@ -222,13 +240,14 @@ fn estimate_line(s: &mut String, name: &str, run: u32, prep: &Prepared, o: &Outp
         opt6(o.uu.map(|g| g.sigma_m)),
         lam(o.ub.and_then(|g| g.lambda)),
         lam(o.uu.and_then(|g| g.lambda)),
+        cov_fields(&o.estimate.pos_cov_m2),
     );
 }
 
 /// Runs one job: `algo` with `params` over `prep` from `start`; squared
-/// errors on `grid` when given (an evaluation epoch without a processed
-/// epoch of its own holds the last estimate before it), `estimates.csv`
-/// rows when `csv` is set.
+/// errors and NEES on `grid` when given (an evaluation epoch without a
+/// processed epoch of its own holds the last estimate and covariance before
+/// it), `estimates.csv` rows when `csv` is set.
 pub fn run_job(
     prep: &Prepared,
     start: &Start,
@@ -241,12 +260,13 @@ pub fn run_job(
 ) -> Result<RunResult, engine::EngineError> {
     let t0 = Instant::now();
     let u = prep.uavs;
-    let mut pos: Vec<Option<[f64; 3]>> = vec![None; prep.epochs.len() * u];
+    type Held = Option<([f64; 3], [f64; 6])>;
+    let mut pos: Vec<Held> = vec![None; prep.epochs.len() * u];
     let mut dg: Vec<[GroupDiag; 2]> = vec![Default::default(); prep.epochs.len() * u];
     let mut text = csv.then(String::new);
     let counts = engine::run(prep, algo, params, start, &mut |o| {
         let s = o.index * u + o.uav;
-        pos[s] = Some(o.estimate.state.pos);
+        pos[s] = Some((o.estimate.state.pos, o.estimate.pos_cov_m2));
         let g = |r: Option<dgcc_core::GroupReport<f64>>| GroupDiag {
             present: r.is_some(),
             floored: r.is_some_and(|r| r.floored),
@@ -257,12 +277,13 @@ pub fn run_job(
             estimate_line(t, name, run, prep, o);
         }
     })?;
-    let (mut sq, mut diag) = (Vec::new(), Vec::new());
+    let (mut sq, mut nees, mut diag) = (Vec::new(), Vec::new(), Vec::new());
     if let Some(grid) = grid {
         sq.reserve(grid.epochs.len() * u);
+        nees.reserve(grid.epochs.len() * u);
         diag.reserve(grid.epochs.len() * u);
         let mut e = 0usize;
-        let mut held: Vec<Option<[f64; 3]>> = vec![None; u];
+        let mut held: Vec<Held> = vec![None; u];
         for (t, &epoch) in grid.epochs.iter().enumerate() {
             let mut exact = false;
             while e < prep.epochs.len() && prep.epochs[e].epoch <= epoch {
@@ -276,10 +297,12 @@ pub fn run_job(
             }
             for i in 0..u {
                 let truth = grid.truth[t * u + i];
-                let err = held[i].map_or(f64::NAN, |p| {
-                    (0..3).map(|a| (p[a] - truth[a]).powi(2)).sum::<f64>()
+                let err = held[i].map(|(p, _)| [0, 1, 2].map(|a| p[a] - truth[a]));
+                sq.push(err.map_or(f64::NAN, |d| d.iter().map(|x| x * x).sum()));
+                nees.push(match (err, held[i]) {
+                    (Some(d), Some((_, cov))) => nees3(d, cov),
+                    _ => f64::NAN,
                 });
-                sq.push(err);
                 diag.push(if exact {
                     dg[(e - 1) * u + i]
                 } else {
@@ -290,6 +313,7 @@ pub fn run_job(
     }
     Ok(RunResult {
         sq,
+        nees,
         diag,
         uav_epochs: counts.epochs * u,
         elapsed: t0.elapsed(),
@@ -333,6 +357,8 @@ pub struct Acc {
     pub per_run: Vec<Vec<f64>>,
     /// Per cell, the adaptive account.
     pub diag: Vec<CellDiag>,
+    /// Per cell, the NEES account (spec §11).
+    pub nees: Vec<NeesAcc>,
     /// Total job time.
     pub elapsed: Duration,
     /// Total UAV-epochs.
@@ -349,6 +375,7 @@ impl Acc {
             sum_sq: vec![0.0; grid.epochs.len() * grid.uavs],
             per_run: vec![Vec::new(); cells.len()],
             diag: vec![CellDiag::default(); cells.len()],
+            nees: vec![NeesAcc::default(); cells.len()],
             elapsed: Duration::ZERO,
             uav_epochs: 0,
             counts: Default::default(),
@@ -369,9 +396,11 @@ impl Acc {
             };
             let mut s = 0.0;
             let d = &mut self.diag[c];
+            let n = &mut self.nees[c];
             for &t in idx {
                 for &i in &uavs {
                     s += r.sq[t * u + i];
+                    n.add(r.nees[t * u + i]);
                     for (g, gd) in r.diag[t * u + i].iter().enumerate() {
                         if gd.present {
                             d.groups[g] += 1;
@@ -456,12 +485,32 @@ pub struct McOptions {
     pub runs: u32,
     /// Worker threads (0: rayon's default).
     pub jobs: usize,
-    /// Show an indicatif bar on stderr.
+    /// Report progress on stderr: an indicatif bar when stderr is a
+    /// terminal, else one [`progress_line`] per finished task.
     pub progress: bool,
 }
 
-/// Runs every (task, run, variant) job, `jobs` in parallel, and folds them
-/// in (task, run, variant) order: bit-identical whatever `jobs`. `csv_sink`
+/// The line printed to stderr (when it is not a terminal) as task
+/// `index` of `of` (1-based) finishes: what ran and how long it took.
+pub fn progress_line(
+    index: usize,
+    of: usize,
+    task: &str,
+    variants: usize,
+    runs: u32,
+    elapsed: Duration,
+) -> String {
+    format!(
+        "dgcc: [{index}/{of}] {task}: {variants} variant{} x {runs} run{} done in {:.1} s",
+        if variants == 1 { "" } else { "s" },
+        if runs == 1 { "" } else { "s" },
+        elapsed.as_secs_f64()
+    )
+}
+
+/// Runs every (task, run, variant) job, `jobs` in parallel, task after task
+/// (so that each finishes before the next begins), and folds them in
+/// (task, run, variant) order: bit-identical whatever `jobs`. `csv_sink`
 /// receives each job's `estimates.csv` rows in that order when given.
 pub fn monte_carlo(
     tasks: &[Task<'_>],
@@ -485,7 +534,8 @@ pub fn monte_carlo(
         .iter()
         .map(|t| t.variants.len() as u64 * u64::from(opts.runs))
         .sum();
-    let bar = if opts.progress {
+    let terminal = std::io::stderr().is_terminal();
+    let bar = if opts.progress && terminal {
         let b = indicatif::ProgressBar::new(total);
         b.set_style(
             indicatif::ProgressStyle::with_template(
@@ -497,59 +547,65 @@ pub fn monte_carlo(
     } else {
         indicatif::ProgressBar::hidden()
     };
+    let lines = opts.progress && !terminal;
     let threads = pool.current_num_threads().max(1);
     let chunk = (2 * threads as u32).max(4);
     let want_csv = csv_sink.is_some();
-    let mut r0 = 0;
-    while r0 < opts.runs {
-        let r1 = (r0 + chunk).min(opts.runs);
-        let builds: Vec<(usize, u32)> = (0..tasks.len())
-            .flat_map(|t| (r0..r1).map(move |r| (t, r)))
-            .collect();
-        let datasets: Vec<Result<(Prepared, Start), String>> = pool.install(|| {
-            builds
-                .par_iter()
-                .map(|&(t, r)| (tasks[t].make)(r))
-                .collect()
-        });
-        let datasets: Vec<(Prepared, Start)> = datasets.into_iter().collect::<Result<_, _>>()?;
-        let jobs: Vec<(usize, usize)> = builds
-            .iter()
-            .enumerate()
-            .flat_map(|(d, &(t, _))| (0..tasks[t].variants.len()).map(move |v| (d, v)))
-            .collect();
-        let results: Vec<Result<RunResult, String>> = pool.install(|| {
-            jobs.par_iter()
-                .map(|&(d, v)| {
-                    let (t, run) = builds[d];
-                    let task = &tasks[t];
-                    let var = &task.variants[v];
-                    let (prep, start) = &datasets[d];
-                    let out = run_job(
-                        prep,
-                        start,
-                        Some(&task.grid),
-                        var.algo,
-                        &var.name,
-                        &var.params,
-                        run,
-                        want_csv,
-                    )
-                    .map_err(|e| format!("{} run {run} {}: {e}", task.name, var.name));
-                    bar.inc(1);
-                    out
-                })
-                .collect()
-        });
-        for (&(d, v), res) in jobs.iter().zip(results) {
-            let res = res?;
-            let t = builds[d].0;
-            if let (Some(sink), Some(text)) = (csv_sink.as_mut(), res.csv.as_deref()) {
-                sink(text).map_err(|e| format!("writing estimates: {e}"))?;
+    for (t, task) in tasks.iter().enumerate() {
+        let t0 = Instant::now();
+        let mut r0 = 0;
+        while r0 < opts.runs {
+            let r1 = (r0 + chunk).min(opts.runs);
+            let datasets: Vec<Result<(Prepared, Start), String>> =
+                pool.install(|| (r0..r1).into_par_iter().map(|r| (task.make)(r)).collect());
+            let datasets: Vec<(Prepared, Start)> =
+                datasets.into_iter().collect::<Result<_, _>>()?;
+            let jobs: Vec<(u32, usize)> = (r0..r1)
+                .flat_map(|r| (0..task.variants.len()).map(move |v| (r, v)))
+                .collect();
+            let results: Vec<Result<RunResult, String>> = pool.install(|| {
+                jobs.par_iter()
+                    .map(|&(run, v)| {
+                        let var = &task.variants[v];
+                        let (prep, start) = &datasets[(run - r0) as usize];
+                        let out = run_job(
+                            prep,
+                            start,
+                            Some(&task.grid),
+                            var.algo,
+                            &var.name,
+                            &var.params,
+                            run,
+                            want_csv,
+                        )
+                        .map_err(|e| format!("{} run {run} {}: {e}", task.name, var.name));
+                        bar.inc(1);
+                        out
+                    })
+                    .collect()
+            });
+            for (&(_, v), res) in jobs.iter().zip(results) {
+                let res = res?;
+                if let (Some(sink), Some(text)) = (csv_sink.as_mut(), res.csv.as_deref()) {
+                    sink(text).map_err(|e| format!("writing estimates: {e}"))?;
+                }
+                accs[t][v].add(&res, &task.grid, &task.periods, &task.cells);
             }
-            accs[t][v].add(&res, &tasks[t].grid, &tasks[t].periods, &tasks[t].cells);
+            r0 = r1;
         }
-        r0 = r1;
+        if lines {
+            eprintln!(
+                "{}",
+                progress_line(
+                    t + 1,
+                    tasks.len(),
+                    &task.name,
+                    task.variants.len(),
+                    opts.runs,
+                    t0.elapsed()
+                )
+            );
+        }
     }
     bar.finish_and_clear();
     Ok(accs)
@@ -686,6 +742,26 @@ pub fn summarise(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn progress_line_says_what_ran_and_how_long() {
+        assert_eq!(
+            progress_line(5, 7, "exp1-faults", 8, 100, Duration::from_millis(52_349)),
+            "dgcc: [5/7] exp1-faults: 8 variants x 100 runs done in 52.3 s"
+        );
+        assert_eq!(
+            progress_line(1, 1, "exp1-faults (twin)", 1, 1, Duration::from_millis(40)),
+            "dgcc: [1/1] exp1-faults (twin): 1 variant x 1 run done in 0.0 s"
+        );
+    }
+
+    #[test]
+    fn covariance_fields_keep_nine_significant_digits() {
+        assert_eq!(
+            cov_fields(&[4.0, 0.5, -0.0123456789, 2.25e-7, 0.0, 1234.56789]),
+            ",4.00000000,0.500000000,-0.0123456789,0.000000225000000,0,1234.56789"
+        );
+    }
 
     #[test]
     fn sig9_has_nine_significant_digits() {

@@ -603,9 +603,17 @@ mod tests {
     fn headers_are_formats_md() {
         assert_eq!(
             crate::montecarlo::ESTIMATES_HEADER,
-            "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu"
+            "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu,cov_ee_m2,cov_en_m2,cov_eu_m2,cov_nn_m2,cov_nu_m2,cov_uu_m2"
         );
         assert_eq!(RUNS_HEADER, "algo,run,uav,period,rms3d_m");
+        assert_eq!(
+            crate::consistency::CONSISTENCY_HEADER,
+            "algo,uav,period,anees,anees_lo95,anees_hi95,frac_nees_le_chi2_95"
+        );
+        assert_eq!(
+            crate::faultcost::FAULT_COST_HEADER,
+            "algo,uav,period,mean_m,twin_dekf_mean_m,fault_cost,clairvoyant_dekf_mean_m,clairvoyant_cost"
+        );
         assert_eq!(
             SUMMARY_HEADER,
             "algo,uav,period,mean_m,p95_m,ci95_lo_m,ci95_hi_m,dz,effect,p_holm,significant,better_than_dgcc"

@@ -4,6 +4,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use dgcc_host::dataset::write_dataset;
+use dgcc_host::sim::observe::{Scenario, SimConfig, Twin, simulate_with};
+
 fn dgcc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_dgcc"))
         .args(args)
@@ -59,7 +62,7 @@ fn run_on_the_tiny_fixture_end_to_end() {
     assert!(stdout.contains("least-squares start"), "{stdout}");
     assert_eq!(
         header(&out_dir.join("estimates.csv")),
-        "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu"
+        "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu,cov_ee_m2,cov_en_m2,cov_eu_m2,cov_nn_m2,cov_nu_m2,cov_uu_m2"
     );
     assert_eq!(
         header(&out_dir.join("runs.csv")),
@@ -82,7 +85,21 @@ fn run_on_the_tiny_fixture_end_to_end() {
         rows.len()
     );
     for r in &rows {
-        assert_eq!(r.len(), 16);
+        assert_eq!(r.len(), 22);
+        // The six covariance fields: 9 significant digits, and the NEES
+        // recomputed from them is a finite non-negative number.
+        let cov: Vec<f64> = r[16..22].iter().map(|v| v.parse().unwrap()).collect();
+        assert!(
+            r[16..22]
+                .iter()
+                .all(|v| v == "0" || v.chars().filter(|c| c.is_ascii_digit()).count() >= 9),
+            "{r:?}"
+        );
+        assert!(cov[0] > 0.0 && cov[3] > 0.0 && cov[5] > 0.0, "{r:?}");
+        // pos_std_m is sqrt of the trace of the same block.
+        let tr: f64 = cov[0] + cov[3] + cov[5];
+        let std: f64 = r[11].parse().unwrap();
+        assert!((tr.sqrt() - std).abs() <= 1e-6 * std.max(1.0), "{r:?}");
         // At least 6 decimals for metres.
         assert!(
             r[5].split('.').nth(1).is_some_and(|d| d.len() >= 6),
@@ -107,6 +124,10 @@ fn run_on_the_tiny_fixture_end_to_end() {
     assert!(
         summary.lines().any(|l| l.starts_with("dgcc-akf,all,all,")),
         "{summary}"
+    );
+    assert_eq!(
+        header(&out_dir.join("consistency.csv")),
+        "algo,uav,period,anees,anees_lo95,anees_hi95,frac_nees_le_chi2_95"
     );
     let _ = fs::remove_dir_all(&out_dir);
 }
@@ -288,5 +309,165 @@ fn small_reproduce_writes_its_files() {
         s.lines()
             .any(|l| l.starts_with("vbakf,all,post-convergence,"))
     );
+    for f in [
+        "faults.md",
+        "consistency.md",
+        "exp1/consistency.csv",
+        "exp1-faults/consistency.csv",
+        "exp1-faults/fault_cost.csv",
+        "exp1-faults/fault_cost.md",
+    ] {
+        let p = o.join(f);
+        assert!(
+            fs::metadata(&p).is_ok_and(|m| m.len() > 0),
+            "{}",
+            p.display()
+        );
+    }
+    let c = fs::read_to_string(o.join("exp3/consistency.csv")).unwrap();
+    assert!(
+        c.lines()
+            .any(|l| l.starts_with("dgcc-akf,all,post-convergence,")),
+        "{c}"
+    );
+    // Not a terminal: one progress line per finished task (4 + exp1-faults + its two twins).
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("dgcc: [")).collect();
+    assert_eq!(lines.len(), 7, "{err}");
+    assert!(
+        lines[6].starts_with("dgcc: [7/7] exp1-faults-clairvoyant: 1 variant x 3 runs done in "),
+        "{err}"
+    );
     let _ = fs::remove_dir_all(&o);
+}
+
+/// Writes run 0 of exp1-faults (seed 2, `epochs` epochs) as simulated with `twin`.
+fn write_exp1_faults(dir: &Path, epochs: u32, twin: Twin) {
+    let cfg = SimConfig {
+        twin,
+        ..SimConfig::default()
+    };
+    let ds = simulate_with(&cfg, Scenario::Exp1Faults, 2, 0, epochs).unwrap();
+    write_dataset(&ds, dir).unwrap();
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+/// `mean_m` of (algo, uav, period) in a summary.csv.
+fn summary_mean(path: &Path, algo: &str, uav: &str, period: &str) -> f64 {
+    let rows = csv_rows(path);
+    let r = rows
+        .iter()
+        .find(|r| r[0] == algo && r[1] == uav && r[2] == period)
+        .unwrap_or_else(|| panic!("no {algo},{uav},{period} in {}", path.display()));
+    r[3].parse().unwrap()
+}
+
+/// `dgcc run --twin --clairvoyant` on a short exp1-faults (its U-U fault
+/// window [1000, 1100)): fault_cost.csv holds, for each algorithm, UAV3's
+/// uu-fault mean over the twin's D-EKF mean, with the twin's and the
+/// clairvoyant's D-EKF means as `dgcc run` finds them on those datasets.
+#[test]
+fn run_with_twins_writes_the_fault_cost() {
+    let base = tmp("twins");
+    let (f, t, c) = (base.join("faulted"), base.join("twin"), base.join("clair"));
+    write_exp1_faults(&f, 1100, Twin::Faulted);
+    write_exp1_faults(&t, 1100, Twin::NoFaults);
+    write_exp1_faults(&c, 1100, Twin::DropFaulty);
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let run = |ds: &Path, algo: &str, out: &Path, extra: &[String]| {
+        let mut args = vec![
+            "run".to_string(),
+            s(ds),
+            "--algo".into(),
+            algo.into(),
+            "--out".into(),
+            s(out),
+        ];
+        args.extend_from_slice(extra);
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = dgcc(&refs);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o
+    };
+    let out = base.join("out");
+    let o = run(
+        &f,
+        "d-ekf,dgcc-akf",
+        &out,
+        &["--twin".into(), s(&t), "--clairvoyant".into(), s(&c)],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("dgcc: [1/1] exp1-faults: 2 variants x 1 run done in ")
+            && err.contains("dgcc: [2/2] exp1-faults (clairvoyant): 1 variant x 1 run done in "),
+        "{err}"
+    );
+    assert_eq!(
+        header(&out.join("fault_cost.csv")),
+        "algo,uav,period,mean_m,twin_dekf_mean_m,fault_cost,clairvoyant_dekf_mean_m,clairvoyant_cost"
+    );
+    let rows = csv_rows(&out.join("fault_cost.csv"));
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    // The twins on their own.
+    let (ot, oc) = (base.join("out-twin"), base.join("out-clair"));
+    run(&t, "d-ekf", &ot, &[]);
+    run(&c, "d-ekf", &oc, &[]);
+    let twin = summary_mean(&ot.join("summary.csv"), "d-ekf", "2", "uu-fault");
+    let clair = summary_mean(&oc.join("summary.csv"), "d-ekf", "2", "uu-fault");
+    for r in &rows {
+        assert_eq!((r[1].as_str(), r[2].as_str()), ("2", "uu-fault"), "{r:?}");
+        let v: Vec<f64> = r[3..].iter().map(|x| x.parse().unwrap()).collect();
+        let mean = summary_mean(&out.join("summary.csv"), &r[0], "2", "uu-fault");
+        assert!((v[0] - mean).abs() < 1e-6, "{r:?} vs {mean}");
+        assert!((v[1] - twin).abs() < 1e-6, "{r:?} vs {twin}");
+        assert!((v[3] - clair).abs() < 1e-6, "{r:?} vs {clair}");
+        assert!((v[2] - v[0] / v[1]).abs() < 1e-5, "{r:?}");
+        assert!((v[4] - v[3] / v[1]).abs() < 1e-5, "{r:?}");
+    }
+    // The fault hurts D-EKF: its faulted mean is above the twin's.
+    let dekf = rows.iter().find(|r| r[0] == "d-ekf").unwrap();
+    assert!(dekf[5].parse::<f64>().unwrap() > 1.0, "{dekf:?}");
+    let md = fs::read_to_string(out.join("fault_cost.md")).unwrap();
+    assert!(md.contains("| algorithm | uu-fault, UAV3 |"), "{md}");
+    assert!(md.contains("| clairvoyant d-ekf |"), "{md}");
+    let cons = csv_rows(&out.join("consistency.csv"));
+    assert!(
+        cons.iter()
+            .any(|r| r[0] == "dgcc-akf" && r[1] == "all" && r[2] == "all"),
+        "{cons:?}"
+    );
+    // A twin with other epochs is refused in one line.
+    let short = base.join("short");
+    write_exp1_faults(&short, 1050, Twin::NoFaults);
+    let o = dgcc(&[
+        "run",
+        &s(&f),
+        "--algo",
+        "d-ekf",
+        "--out",
+        &s(&base.join("out-bad")),
+        "--twin",
+        &s(&short),
+    ]);
+    assert_one_line_error(&o);
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("truth epochs differ"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // --clairvoyant needs --twin.
+    assert!(
+        !dgcc(&["run", &s(&f), "--out", &s(&out), "--clairvoyant", &s(&c)])
+            .status
+            .success()
+    );
+    let _ = fs::remove_dir_all(&base);
 }

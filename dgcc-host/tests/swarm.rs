@@ -21,7 +21,14 @@ fn bits(r: &EstimateRow) -> Vec<u64> {
         r.uav as u64,
         r.pos_std_m.to_bits(),
     ];
-    v.extend(r.state.pos.iter().chain(&r.state.vel).map(|x| x.to_bits()));
+    v.extend(
+        r.state
+            .pos
+            .iter()
+            .chain(&r.state.vel)
+            .chain(&r.pos_cov_m2)
+            .map(|x| x.to_bits()),
+    );
     for o in [r.sigma_ub_m, r.sigma_uu_m, r.lambda_ub, r.lambda_uu] {
         v.push(o.map_or(u64::MAX, f64::to_bits));
     }

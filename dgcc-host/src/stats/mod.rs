@@ -15,6 +15,8 @@
 //! * [`effect`]: Cohen's `d_z` and its label (`n.s.`, `small`, `medium`,
 //!   `large`).
 //! * [`normal`]: `ndtr` / `ndtri`.
+//! * [`chi2`]: the chi-square distribution function and quantile (the
+//!   NEES band of spec §11).
 //!
 //! [`compare`] bundles, for one baseline against the reference (DGCC-AKF)
 //! on the same runs, what one `summary.csv` row needs besides the CI;
@@ -25,6 +27,7 @@
 //! than panicking (empty input, too few values, NaN or infinity, ...).
 
 pub mod bootstrap;
+pub mod chi2;
 pub mod effect;
 mod error;
 pub mod holm;
@@ -33,6 +36,7 @@ pub mod normal;
 pub mod wilcoxon;
 
 pub use bootstrap::{BcaConfig, BcaInterval, bca_ci_mean, bca_from_distribution};
+pub use chi2::{CHI2_95_3DOF, anees_band_3dof, chi2_cdf, chi2_quantile, chi2_sf};
 pub use effect::{EffectLabel, cohens_dz, effect_label};
 pub use error::StatsError;
 pub use holm::holm;

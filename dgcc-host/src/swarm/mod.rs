@@ -137,6 +137,8 @@ pub struct EstimateRow {
     pub sigma_uu_m: Option<f64>,
     pub lambda_ub: Option<f64>,
     pub lambda_uu: Option<f64>,
+    /// The own 3x3 position block of P, `[ee, en, eu, nn, nu, uu]`, m^2.
+    pub pos_cov_m2: [f64; 6],
 }
 
 /// What the link did on its way to one receiver (the air's account).
@@ -379,6 +381,7 @@ fn estimate_row<T: Real, const L: usize, const N: usize, const M: usize>(
         sigma_uu_m: update.uu.map(|g| f(g.sigma_m)),
         lambda_ub: update.ub.and_then(|g| g.lambda).map(f),
         lambda_uu: update.uu.and_then(|g| g.lambda).map(f),
+        pos_cov_m2: e.pos_cov_m2.map(f),
     }
 }
 
@@ -792,17 +795,17 @@ fn opt(v: Option<f64>, prec: usize) -> String {
     v.map_or(String::new(), |v| format!("{v:.prec$}"))
 }
 
-/// `estimates.csv` of FORMATS.md.
+/// `estimates.csv` of FORMATS.md (the header and covariance fields of
+/// `dgcc run`'s, [`crate::montecarlo::ESTIMATES_HEADER`]).
 pub fn estimates_csv(rows: &[EstimateRow]) -> String {
-    let mut s = String::from(
-        "algo,run,epoch,t_s,uav,e_m,n_m,u_m,ve_mps,vn_mps,vu_mps,pos_std_m,sigma_ub_m,sigma_uu_m,lambda_ub,lambda_uu\n",
-    );
+    let mut s = String::from(crate::montecarlo::ESTIMATES_HEADER);
+    s.push('\n');
     use std::fmt::Write as _;
     for r in rows {
         let (p, v) = (r.state.pos, r.state.vel);
         let _ = writeln!(
             s,
-            "{},{},{},{:.6},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{}",
+            "{},{},{},{:.6},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{}{}",
             r.algo.name(),
             r.run,
             r.epoch,
@@ -819,6 +822,7 @@ pub fn estimates_csv(rows: &[EstimateRow]) -> String {
             opt(r.sigma_uu_m, 6),
             opt(r.lambda_ub, 9),
             opt(r.lambda_uu, 9),
+            crate::montecarlo::cov_fields(&r.pos_cov_m2),
         );
     }
     s
