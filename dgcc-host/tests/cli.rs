@@ -92,7 +92,7 @@ fn run_on_the_tiny_fixture_end_to_end() {
         assert!(
             r[16..22]
                 .iter()
-                .all(|v| v == "0" || v.chars().filter(|c| c.is_ascii_digit()).count() >= 9),
+                .all(|v| *v == "0" || v.chars().filter(|c| c.is_ascii_digit()).count() >= 9),
             "{r:?}"
         );
         assert!(cov[0] > 0.0 && cov[3] > 0.0 && cov[5] > 0.0, "{r:?}");
