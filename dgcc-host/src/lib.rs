@@ -5,9 +5,11 @@
 //! "The spec" and section numbers (§) refer to `docs/algorithm.md`.
 
 pub mod cli;
+pub mod consistency;
 pub mod dataset;
 pub mod dispatch;
 pub mod engine;
+pub mod faultcost;
 pub mod fixtures;
 pub mod montecarlo;
 pub mod plots;
