@@ -158,7 +158,7 @@ fn bench_one<T: Real, const L: usize, const N: usize, const M: usize>(
 }
 
 fn algorithms(c: &mut Criterion) {
-    for algo in Algorithm::ALL {
+    for algo in Algorithm::EXTENDED {
         if algo == Algorithm::SEkf {
             // S-EKF: one 6-state filter, U-B rows only, no fusion.
             for (prec, f) in [

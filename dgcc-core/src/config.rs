@@ -6,7 +6,9 @@
 use crate::error::ConfigError;
 use crate::real::Real;
 
-/// The eight algorithms of spec §7.
+/// The eight algorithms of spec §7, and the project's robust filter
+/// (spec §11, [`Algorithm::DgccRobust`]), which is not among
+/// [`Algorithm::ALL`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -27,6 +29,10 @@ pub enum Algorithm {
     Vbakf,
     /// Maximum-correntropy EKF (Chen et al. 2017) as the local update.
     MccEkf,
+    /// The project's robust filter (spec §11): per-link adaptive noise,
+    /// IGG-III robust weights, manoeuvre detection and fault containment
+    /// in fusion, each behind a switch of [`RobustParams`].
+    DgccRobust,
 }
 
 /// How the observation noise R of the Kalman update is chosen.
@@ -57,6 +63,9 @@ pub enum LocalUpdate {
     VariationalBayes,
     /// Maximum correntropy, Appendix B.
     Correntropy,
+    /// The robust update of [`Algorithm::DgccRobust`] (iteratively
+    /// reweighted Kalman update with per-link noise; [`RobustParams`]).
+    Robust,
 }
 
 /// One row of the ablation table of §7.
@@ -84,6 +93,20 @@ impl Algorithm {
         Algorithm::MccEkf,
     ];
 
+    /// The paper's eight and the project's robust filter (what `--algo`
+    /// and [`Algorithm::from_name`] accept).
+    pub const EXTENDED: [Algorithm; 9] = [
+        Algorithm::SEkf,
+        Algorithm::DEkf,
+        Algorithm::DAkf,
+        Algorithm::DccAkf,
+        Algorithm::DgAkf,
+        Algorithm::DgccAkf,
+        Algorithm::Vbakf,
+        Algorithm::MccEkf,
+        Algorithm::DgccRobust,
+    ];
+
     /// The stable name used in every output file (FORMATS.md).
     pub const fn name(self) -> &'static str {
         match self {
@@ -95,6 +118,7 @@ impl Algorithm {
             Algorithm::DgccAkf => "dgcc-akf",
             Algorithm::Vbakf => "vbakf",
             Algorithm::MccEkf => "mcc-ekf",
+            Algorithm::DgccRobust => "dgcc-robust",
         }
     }
 
@@ -109,12 +133,13 @@ impl Algorithm {
             Algorithm::DgccAkf => "DGCC-AKF",
             Algorithm::Vbakf => "VBAKF",
             Algorithm::MccEkf => "MCC-EKF",
+            Algorithm::DgccRobust => "DGCC-Robust",
         }
     }
 
     /// Parses [`Algorithm::name`] (case-insensitive; the paper's labels too).
     pub fn from_name(s: &str) -> Option<Algorithm> {
-        Algorithm::ALL
+        Algorithm::EXTENDED
             .into_iter()
             .find(|a| a.name().eq_ignore_ascii_case(s) || a.label().eq_ignore_ascii_case(s))
     }
@@ -132,6 +157,7 @@ impl Algorithm {
             Algorithm::DgccAkf => (true, Grouped { compensate: true }, Kalman),
             Algorithm::Vbakf => (true, Fixed, VariationalBayes),
             Algorithm::MccEkf => (true, Fixed, Correntropy),
+            Algorithm::DgccRobust => (true, Fixed, Robust),
         };
         Variant {
             cooperative,
@@ -193,6 +219,139 @@ pub struct Params<T> {
     pub max_range_m: T,
     /// Predicted ranges below this are dropped (spec §3 guard), m (1e-3).
     pub min_predicted_range_m: T,
+    /// The switches and constants of [`Algorithm::DgccRobust`] (unused by the eight).
+    pub robust: RobustParams<T>,
+}
+
+/// The mechanisms of [`Algorithm::DgccRobust`], each a switch (defaults: all
+/// on), with their constants. The statistical reason for every default is
+/// stated on its field; none is fitted to a result table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct RobustParams<T> {
+    /// `links`: one adaptive variance per station (raw range) and per U-U
+    /// peer, kept in the node; off: the a-priori variances `s0_ub`, `s0_uu`.
+    pub links: bool,
+    /// `robust_weights`: IGG-III equivalent weights on standardised
+    /// per-station / per-peer residuals, by iteratively reweighted updates.
+    pub robust_weights: bool,
+    /// `manoeuvre`: when the median squared standardised innovation of the
+    /// epoch's rows is far above its chi-square(1) value, inflate the own
+    /// UAV's block of the predicted covariance instead of R.
+    pub manoeuvre: bool,
+    /// `containment`: down-weight a neighbour's fusion message whose UAV
+    /// blocks disagree with the own estimate (Mahalanobis test).
+    pub containment: bool,
+    /// Fading-memory coefficient of the per-link variance estimate, in
+    /// (0, 1] (0.02: a memory of ~50 epochs = 5 s at 10 Hz, long enough that
+    /// the estimate of a variance has a relative std of about
+    /// `sqrt(2 a / (2 - a)) = 0.14`, short against fault windows of 50 s).
+    pub link_alpha: T,
+    /// Cap of a per-link variance as a multiple of its a-priori value, >= 1
+    /// (400: a std at most 20x the a-priori one, i.e. 40 m for U-B, beyond
+    /// which the robust weight, not the variance, does the work).
+    pub link_cap: T,
+    /// IGG-III `k0`: weight 1 below this standardised residual, > 0 (2.0:
+    /// about the two-sided 95 % normal point, so a healthy row keeps full
+    /// weight 95 % of the time).
+    pub k0: T,
+    /// IGG-III `k1`: weight 0 (the floor) above this, > k0 (4.9: the
+    /// two-sided 1e-6 normal point; a healthy row is rejected about once in
+    /// 10^6 rows).
+    pub k1: T,
+    /// Floor of a robust weight, in (0, 1] (1e-4: the row's std is inflated
+    /// at most 100x, so R stays finite and well conditioned).
+    pub weight_floor: T,
+    /// Reweighting iterations (a fixed count, for determinism), 1..=10 (3).
+    pub iterations: u8,
+    /// Manoeuvre threshold on the median of the squared standardised
+    /// innovations, > 0 (2.0: for 7 rows the sample median of chi-square(1)
+    /// values exceeds 2.0 with probability about 1.3 %).
+    pub manoeuvre_median: T,
+    /// Largest covariance inflation factor of the manoeuvre mechanism, >= 1 (10).
+    pub manoeuvre_max: T,
+    /// Containment chi-square level on one UAV's 6-state block, > 0 (16.81,
+    /// the 99 % point of chi-square(6)); a block above it scales the
+    /// message's CI weight by `level / d2`.
+    pub containment_chi2: T,
+}
+
+impl<T: Real> Default for RobustParams<T> {
+    fn default() -> Self {
+        RobustParams {
+            links: true,
+            robust_weights: true,
+            manoeuvre: true,
+            containment: true,
+            link_alpha: T::lit(0.02),
+            link_cap: T::lit(400.0),
+            k0: T::lit(2.0),
+            k1: T::lit(4.9),
+            weight_floor: T::lit(1e-4),
+            iterations: 3,
+            manoeuvre_median: T::lit(2.0),
+            manoeuvre_max: T::lit(10.0),
+            containment_chi2: T::lit(16.81),
+        }
+    }
+}
+
+/// Largest reweighting iteration count of [`RobustParams::iterations`].
+pub const MAX_ROBUST_ITERATIONS: u8 = 10;
+
+impl<T: Real> RobustParams<T> {
+    /// Every switch off: the robust update is then D-EKF's (a-priori R,
+    /// plain Fast CI); the ablation's baseline.
+    pub fn all_off() -> Self {
+        RobustParams {
+            links: false,
+            robust_weights: false,
+            manoeuvre: false,
+            containment: false,
+            ..Self::default()
+        }
+    }
+
+    /// Checks the ranges stated on the fields.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let pos = |v: T| v.finite() && v > T::zero();
+        let ok = pos(self.link_alpha)
+            && self.link_alpha <= T::one()
+            && self.link_cap.finite()
+            && self.link_cap >= T::one()
+            && pos(self.k0)
+            && self.k1.finite()
+            && self.k1 > self.k0
+            && pos(self.weight_floor)
+            && self.weight_floor <= T::one()
+            && (1..=MAX_ROBUST_ITERATIONS).contains(&self.iterations)
+            && pos(self.manoeuvre_median)
+            && self.manoeuvre_max.finite()
+            && self.manoeuvre_max >= T::one()
+            && pos(self.containment_chi2);
+        if ok { Ok(()) } else { Err(ConfigError::Robust) }
+    }
+
+    /// The same parameters in another precision.
+    pub fn cast<U: Real>(&self) -> RobustParams<U> {
+        let c = |v: T| U::lit(v.to_f64());
+        RobustParams {
+            links: self.links,
+            robust_weights: self.robust_weights,
+            manoeuvre: self.manoeuvre,
+            containment: self.containment,
+            link_alpha: c(self.link_alpha),
+            link_cap: c(self.link_cap),
+            k0: c(self.k0),
+            k1: c(self.k1),
+            weight_floor: c(self.weight_floor),
+            iterations: self.iterations,
+            manoeuvre_median: c(self.manoeuvre_median),
+            manoeuvre_max: c(self.manoeuvre_max),
+            containment_chi2: c(self.containment_chi2),
+        }
+    }
 }
 
 impl<T: Real> Default for Params<T> {
@@ -218,6 +377,7 @@ impl<T: Real> Default for Params<T> {
             mcc_tolerance: T::lit(1e-6),
             max_range_m: T::lit(1e6),
             min_predicted_range_m: T::lit(1e-3),
+            robust: RobustParams::default(),
         }
     }
 }
@@ -280,7 +440,7 @@ impl<T: Real> Params<T> {
                 return Err(err);
             }
         }
-        Ok(())
+        self.robust.validate()
     }
 
     /// The nominal epoch period `1 / rate_hz`, s.
@@ -322,6 +482,7 @@ impl<T: Real> Params<T> {
             mcc_tolerance: c(self.mcc_tolerance),
             max_range_m: c(self.max_range_m),
             min_predicted_range_m: c(self.min_predicted_range_m),
+            robust: self.robust.cast(),
         }
     }
 }

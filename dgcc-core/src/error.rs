@@ -36,6 +36,8 @@ pub enum ConfigError {
     MccSigma,
     /// Range guards not positive, or min >= max.
     RangeGuards,
+    /// A field of `RobustParams` is out of its stated range.
+    Robust,
 }
 
 /// Why a filter, site or step was refused. The filter state is untouched.

@@ -243,18 +243,32 @@ pub(crate) struct Fused<T, const N: usize> {
 pub(crate) fn fast_ci<'a, T: Real, const N: usize>(
     own: &Message<T, N>,
     others: impl Iterator<Item = &'a Message<T, N>> + Clone,
+    weights: impl FnMut(usize, T),
+) -> Option<Fused<T, N>> {
+    // A scale of exactly 1 leaves every product bit-identical.
+    fast_ci_scaled(own, others, |_| T::one(), weights)
+}
+
+/// [`fast_ci`] with the Fast CI weight of every source multiplied by
+/// `scale(sender)` in `[0, 1]` before normalisation (the own term's scale
+/// is 1): `w_j = c_j (1/tr P^j) / sum_r c_r (1/tr P^r)`. Still a convex
+/// combination of information matrices, hence a covariance intersection.
+pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
+    own: &Message<T, N>,
+    others: impl Iterator<Item = &'a Message<T, N>> + Clone,
+    scale: impl Fn(usize) -> T,
     mut weights: impl FnMut(usize, T),
 ) -> Option<Fused<T, N>> {
     let mut inv_sum = T::one() / own.trace_p;
     for o in others.clone() {
-        inv_sum += T::one() / o.trace_p;
+        inv_sum += (T::one() / o.trace_p) * scale(o.sender as usize);
     }
     let w_own = (T::one() / own.trace_p) / inv_sum;
     weights(own.sender as usize, w_own);
     let mut y = own.info * w_own;
     let mut b = SVector::<T, N>::zeros();
     for o in others {
-        let w = (T::one() / o.trace_p) / inv_sum;
+        let w = ((T::one() / o.trace_p) * scale(o.sender as usize)) / inv_sum;
         weights(o.sender as usize, w);
         // y += w Y_j;  b += w Y_j (x_j - x_own), by contiguous columns.
         axpy(y.as_mut_slice(), w, o.info.as_slice());
@@ -274,4 +288,51 @@ pub(crate) fn fast_ci<'a, T: Real, const N: usize>(
         return None;
     }
     Some(Fused { x, p: y })
+}
+
+/// Containment test of a neighbour's message against the own estimate
+/// (spec §11 \[design\]): for every UAV block u (its 3 positions and 3
+/// velocities) `d2_u = dx_u^T (P_own,u + P_msg,u)^-1 dx_u` with `dx = x_msg
+/// - x_own`, `P_msg = Y^-1`; the scale is `min(1, chi2 / max_u d2_u)` (1 for
+/// a consistent message, continuous above the level). `None` if a block
+/// covariance is not positive definite or a value is not finite (the
+/// message is then left out: scale 0).
+pub(crate) fn containment_scale<T: Real, const N: usize>(
+    x_own: &SVector<T, N>,
+    p_own: &SMatrix<T, N, N>,
+    msg: &Message<T, N>,
+    chi2: T,
+) -> Option<(T, T)> {
+    let mut p_msg = SMatrix::<T, N, N>::zeros();
+    if !cholesky_into(&msg.info, &mut p_msg) {
+        return None;
+    }
+    invert_cholesky(&mut p_msg);
+    let h = N / 2;
+    let mut worst = T::zero();
+    for u in 0..h / 3 {
+        let idx = |a: usize| if a < 3 { 3 * u + a } else { h + 3 * u + a - 3 };
+        let mut c = SMatrix::<T, 6, 6>::zeros();
+        let mut d = SVector::<T, 6>::zeros();
+        for a in 0..6 {
+            d[a] = msg.x[idx(a)] - x_own[idx(a)];
+            for b in 0..6 {
+                c[(a, b)] = p_own[(idx(a), idx(b))] + p_msg[(idx(a), idx(b))];
+            }
+        }
+        symmetrize(&mut c);
+        if !cholesky(&mut c) {
+            return None;
+        }
+        let s = cholesky_solve(&c, &d);
+        let d2 = d.dot(&s);
+        if !d2.finite() {
+            return None;
+        }
+        if d2 > worst {
+            worst = d2;
+        }
+    }
+    let scale = if worst > chi2 { chi2 / worst } else { T::one() };
+    Some((scale, worst))
 }

@@ -56,10 +56,14 @@ mod site;
 pub mod adaptive;
 pub mod fusion;
 pub mod observation;
+pub mod robust;
 pub mod update;
 pub mod wire;
 
-pub use config::{Algorithm, LocalUpdate, MAX_ITERATIONS, NoiseModel, Params, Variant};
+pub use config::{
+    Algorithm, LocalUpdate, MAX_ITERATIONS, MAX_ROBUST_ITERATIONS, NoiseModel, Params,
+    RobustParams, Variant,
+};
 pub use error::{ConfigError, Error};
 pub use fusion::{Checked, Incoming, Message, Rejection, Rejections};
 pub use node::{

@@ -9,11 +9,14 @@ use crate::adaptive::{Adaptive, GroupStep, Sums};
 use crate::config::{Algorithm, LocalUpdate, NoiseModel, Params, Variant};
 use crate::error::Error;
 use crate::fmt::{alert, trace};
-use crate::fusion::{Checked, Incoming, Message, Rejection, Rejections, fast_ci};
+use crate::fusion::{
+    Checked, Incoming, Message, Rejection, Rejections, containment_scale, fast_ci, fast_ci_scaled,
+};
 use crate::motion;
 use crate::noise;
 use crate::observation::{self, Guards, LinkReport, UbRange, UuRange};
 use crate::real::Real;
+use crate::robust::{self, LinkNoise, RobustReport};
 use crate::site::Site;
 use crate::update::{self, Iterations, Posterior, Projection, SkipReason, VbState};
 use nalgebra::{SMatrix, SVector};
@@ -93,6 +96,8 @@ pub struct UpdateReport<T, const L: usize, const B: usize> {
     pub outcome: UpdateOutcome,
     /// VBAKF / MCC-EKF: iterations run.
     pub iterations: Option<Iterations>,
+    /// DGCC-Robust: weights, link sigmas and inflation per link.
+    pub robust: Option<RobustReport<T, L, B>>,
 }
 
 /// Whether fusion was applied.
@@ -118,6 +123,10 @@ pub struct FuseReport<T, const L: usize> {
     pub weights: [T; L],
     /// Messages not fused, by reason.
     pub rejected: Rejections,
+    /// DGCC-Robust with `containment`: per UAV, the factor its message's
+    /// CI weight was multiplied by before normalisation (1: consistent;
+    /// 0: left out, its blocks not positive definite); `None` otherwise.
+    pub containment: Option<[T; L]>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -158,6 +167,7 @@ pub struct Node<T, const L: usize, const N: usize, const B: usize, const M: usiz
     reference: Option<usize>,
     adaptive: Adaptive<T>,
     vb: VbState<T, M>,
+    links: LinkNoise<T, L, B>,
 }
 
 /// The type of a node for `L` UAVs and `B` stations:
@@ -237,6 +247,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             reference: None,
             adaptive: Adaptive::default(),
             vb: VbState::default(),
+            links: LinkNoise::new(params.s0_uu(), params.s0_ub()),
         })
     }
 
@@ -280,7 +291,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             min_predicted: self.params.min_predicted_range_m,
             max_range: self.params.max_range_m,
         };
-        let (rows, links) = observation::build::<T, L, N, B, M>(
+        let (mut rows, links) = observation::build::<T, L, N, B, M>(
             self.id,
             &self.x,
             &self.site,
@@ -302,6 +313,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             ub: None,
             outcome: UpdateOutcome::Skipped(SkipReason::NoObservations),
             iterations: None,
+            robust: None,
         };
         if rows.is_empty() {
             if self.variant.local == LocalUpdate::VariationalBayes {
@@ -309,6 +321,9 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             }
             self.refactor();
             return Ok(report);
+        }
+        if self.variant.local == LocalUpdate::Robust {
+            return Ok(self.update_robust(&mut rows, report));
         }
         let p = &self.params;
         let proj = Projection::new(&self.p, &rows);
@@ -362,6 +377,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                     update::correntropy(&self.p, &proj, &rows, &r0, &self.params, &mut p_new)
                         .map(|(post, it)| (post, Some(it)))
                 }
+                LocalUpdate::Robust => Err(SkipReason::NoObservations), // handled above
             };
         let compensated = matches!(
             self.variant.noise,
@@ -386,11 +402,21 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         };
         report.uu = group(rows.uu_len(), sig_uu, steps.0);
         report.ub = group(rows.ub_len(), sig_ub, steps.1);
-        // The posterior must be SPD (spec §6 checks it before fusion; S-EKF
-        // never fuses). A posterior that fails is discarded: the prior takes
-        // its place, which is the spec's fallback, reported as a skip.
+        self.commit(result, &p_new, &mut report);
+        Ok(report)
+    }
+
+    /// Applies a local posterior if it is SPD (spec §6 checks it before
+    /// fusion; S-EKF never fuses). A posterior that fails is discarded: the
+    /// prior takes its place, which is the spec's fallback, reported as a skip.
+    fn commit(
+        &mut self,
+        result: Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason>,
+        p_new: &SMatrix<T, N, N>,
+        report: &mut UpdateReport<T, L, B>,
+    ) {
         let result = result.and_then(|(post, it)| {
-            if crate::kernels::cholesky_into(&p_new, &mut self.factor) {
+            if crate::kernels::cholesky_into(p_new, &mut self.factor) {
                 Ok((post, it))
             } else {
                 Err(SkipReason::PosteriorNotPositiveDefinite)
@@ -399,7 +425,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         match result {
             Ok((post, iterations)) => {
                 self.x += post.dx;
-                self.p = p_new;
+                self.p = *p_new;
                 self.factor_ok = true;
                 report.outcome = UpdateOutcome::Updated;
                 report.iterations = iterations;
@@ -410,7 +436,67 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 self.refactor();
             }
         }
-        Ok(report)
+    }
+
+    /// The local update of DGCC-Robust ([`crate::robust`]): per-link noise,
+    /// robust weights, manoeuvre inflation; the link report names the
+    /// reference actually used.
+    fn update_robust(
+        &mut self,
+        rows: &mut observation::Rows<T, M>,
+        mut report: UpdateReport<T, L, B>,
+    ) -> UpdateReport<T, L, B> {
+        let mut p_new = SMatrix::<T, N, N>::zeros();
+        let mut rr = RobustReport::default();
+        let ctx = robust::Context {
+            own: self.id,
+            site: &self.site,
+            params: &self.params,
+        };
+        // On a skip the links are left as they were (a copy advances).
+        let mut links = self.links;
+        let result = robust::update(
+            &ctx,
+            &self.x,
+            &mut self.p,
+            rows,
+            &mut links,
+            &mut p_new,
+            &mut rr,
+        );
+        if result.is_ok() {
+            self.links = links;
+        }
+        if rr.rebased {
+            if let Some(old) = report.links.reference {
+                if let Some(s) = report.links.stations.get_mut(old) {
+                    *s = observation::LinkStatus::Used;
+                }
+            }
+            let new = rows.reference.map(usize::from);
+            if let Some(s) = new.and_then(|b| report.links.stations.get_mut(b)) {
+                *s = observation::LinkStatus::Reference;
+            }
+            report.links.reference = new;
+        }
+        let r_used = match &result {
+            Ok(post) => post.r,
+            Err(_) => noise::structured(rows, self.params.s0_uu(), self.params.s0_ub()),
+        };
+        let (sig_uu, sig_ub) = noise::implied_sigmas(rows, &r_used);
+        let group = |n: usize, sigma: Option<T>| {
+            sigma.map(|sigma_m| GroupReport {
+                rows: n as u8,
+                sigma_m,
+                lambda: None,
+                floored: false,
+            })
+        };
+        report.uu = group(rows.uu_len(), sig_uu);
+        report.ub = group(rows.ub_len(), sig_ub);
+        report.robust = Some(rr);
+        self.commit(result.map(|post| (post, None)), &p_new, &mut report);
+        report
     }
 
     /// The adaptive recursion's input from the epoch's rows and prior projection.
@@ -535,6 +621,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             outcome: FuseOutcome::NotCooperative,
             weights: [T::zero(); L],
             rejected: Rejections::default(),
+            containment: None,
         };
         self.phase = Phase::Fused;
         if !self.variant.cooperative {
@@ -580,11 +667,27 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         let others = by_sender
             .iter()
             .filter_map(|i| i.map(|i| messages[i].incoming()));
-        match fast_ci(own, others, |j, w| {
+        let set_weight = |j: usize, w: T| {
             if let Some(slot) = report.weights.get_mut(j) {
                 *slot = w;
             }
-        }) {
+        };
+        let rp = &self.params.robust;
+        let fused = if self.variant.local == LocalUpdate::Robust && rp.containment {
+            // Containment (spec §11 [design]): each neighbour's UAV blocks
+            // against the own posterior; the message's CI weight is scaled.
+            let mut scale = [T::one(); L];
+            for o in others.clone() {
+                let j = o.sender as usize % L;
+                scale[j] = containment_scale(&self.x, &self.p, o, rp.containment_chi2)
+                    .map_or(T::zero(), |(c, _)| c);
+            }
+            report.containment = Some(scale);
+            fast_ci_scaled(own, others, |j| scale[j % L], set_weight)
+        } else {
+            fast_ci(own, others, set_weight)
+        };
+        match fused {
             Some(f) => {
                 self.x = f.x;
                 self.p = f.p;
@@ -656,6 +759,11 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
     /// VBAKF's statistics.
     pub fn vb_state(&self) -> &VbState<T, M> {
         &self.vb
+    }
+
+    /// DGCC-Robust's per-link noise state.
+    pub fn link_noise(&self) -> &LinkNoise<T, L, B> {
+        &self.links
     }
 
     /// The epoch of the last [`Node::predict`].

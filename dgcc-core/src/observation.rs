@@ -181,6 +181,45 @@ impl<T: Real, const M: usize> Rows<T, M> {
         }
     }
 
+    /// Re-forms the single differences against `station` (one of the
+    /// single-difference stations; spec §11 [design]): with `z_b = e_ref -
+    /// e_b` and `g_b = u_ref - u_b`, the rows against `c` are `z_b - z_c`,
+    /// `g_b - g_c`, and the old reference's row is `-z_c`, `-g_c`. The rows
+    /// stay in ascending station order. `false` (rows unchanged) if
+    /// `station` has no single difference.
+    pub(crate) fn rebase(&mut self, station: u8) -> bool {
+        let Some(old) = self.reference else {
+            return false;
+        };
+        let Some(ic) = (self.m_uu..self.m).find(|&i| self.link[i] == station) else {
+            return false;
+        };
+        let (zc, gc) = (self.z[ic], self.g[ic]);
+        for i in self.m_uu..self.m {
+            if i == ic {
+                self.z[i] = -zc;
+                self.g[i] = [-gc[0], -gc[1], -gc[2]];
+                self.link[i] = old;
+            } else {
+                self.z[i] -= zc;
+                self.g[i] = sub3(self.g[i], gc);
+            }
+        }
+        // Insertion sort of the single differences by station id (they all
+        // have no peer block, so g, z and link move together).
+        for i in (self.m_uu + 1)..self.m {
+            let mut j = i;
+            while j > self.m_uu && self.link[j - 1] > self.link[j] {
+                self.link.swap(j - 1, j);
+                self.z.swap(j - 1, j);
+                self.g.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        self.reference = Some(station);
+        true
+    }
+
     fn push(&mut self, g: [T; 3], peer: u8, z: T, link: u8) {
         // Capacity is M = (L - 1) + (B - 1) and the builder emits at most
         // one row per peer and per non-reference station, so this never

@@ -51,7 +51,7 @@ impl<T: Real, const N: usize, const M: usize> Projection<T, N, M> {
 }
 
 /// Cholesky factor of `S = H P H^T + R` (leading block).
-fn factor_s<T: Real, const M: usize>(
+pub(crate) fn factor_s<T: Real, const M: usize>(
     hph: &SMatrix<T, M, M>,
     r: &SMatrix<T, M, M>,
     m: usize,
@@ -66,7 +66,7 @@ fn factor_s<T: Real, const M: usize>(
     cholesky_m(&mut s, m).then_some(s)
 }
 
-fn dx_of<T: Real, const N: usize, const M: usize>(
+pub(crate) fn dx_of<T: Real, const N: usize, const M: usize>(
     k: &SMatrix<T, N, M>,
     z: &[T; M],
     m: usize,
@@ -82,7 +82,10 @@ fn dx_of<T: Real, const N: usize, const M: usize>(
     dx
 }
 
-fn finite_posterior<T: Real, const N: usize>(dx: &SVector<T, N>, p: &SMatrix<T, N, N>) -> bool {
+pub(crate) fn finite_posterior<T: Real, const N: usize>(
+    dx: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> bool {
     crate::kernels::all_finite(dx.as_slice())
         && crate::kernels::all_finite(p.as_slice())
         && (0..N).all(|i| p[(i, i)] > T::zero())

@@ -142,6 +142,29 @@ fn check_report<T: Real, const L: usize, const B: usize>(
             NoiseModel::Fixed => {}
         }
     }
+    if let Some(rb) = rep.robust {
+        let r = &p.robust;
+        let w_ok = |w: T| w.finite() && w >= r.weight_floor && w <= T::one();
+        if !(rb.station_weight.iter().all(|&w| w_ok(w)) && rb.peer_weight.iter().all(|&w| w_ok(w)))
+        {
+            return Err(format!("robust weights {rb:?}"));
+        }
+        if !(rb.inflation >= T::one() && rb.inflation <= r.manoeuvre_max) {
+            return Err(format!("inflation {:?}", rb.inflation));
+        }
+        let s_ok = |s: T, s0: T| {
+            s == T::zero()
+                || (s * s >= p.eta * s0 * T::lit(0.999_99)
+                    && s * s <= r.link_cap * s0 * T::lit(1.000_01))
+        };
+        if !(rb.station_sigma_m.iter().all(|&s| s_ok(s, p.s0_ub()))
+            && rb.peer_sigma_m.iter().all(|&s| s_ok(s, p.s0_uu())))
+        {
+            return Err(format!("link sigmas out of bounds {rb:?}"));
+        }
+    } else if algo == Algorithm::DgccRobust && rep.outcome == UpdateOutcome::Updated {
+        return Err("no robust report".into());
+    }
     Ok(())
 }
 
@@ -247,6 +270,11 @@ fn swarm_case<T: Real>(
             }
             let rep = n.fuse(&inbox).map_err(|e| e.to_string())?;
             spd(n.covariance()).map_err(|e| format!("after fuse: {e}"))?;
+            if let Some(c) = rep.containment
+                && c.iter().any(|&c| !(c >= T::zero() && c <= T::one()))
+            {
+                return Err(format!("containment factors {c:?}"));
+            }
             if rep.outcome == FuseOutcome::Fused {
                 let sum = rep.weights.iter().fold(T::zero(), |s, &w| s + w);
                 if rep.weights.iter().any(|&w| w < T::zero())
@@ -324,6 +352,14 @@ proptest! {
     }
 
     #[test]
+    fn robust_state_stays_valid(seed in any::<u64>(), fault in 0.0f64..0.4, loss in 0.0f64..0.6) {
+        let r = swarm_case::<f64>(seed, Algorithm::DgccRobust, fault, loss, 12);
+        prop_assert!(r.is_ok(), "f64: {:?}", r);
+        let r = swarm_case::<f32>(seed, Algorithm::DgccRobust, fault, loss, 12);
+        prop_assert!(r.is_ok(), "f32: {:?}", r);
+    }
+
+    #[test]
     fn s_ekf_state_stays_valid(seed in any::<u64>(), fault in 0.0f64..0.5, loss in 0.0f64..0.6) {
         prop_assert!(s_ekf_case::<f64>(seed, fault, loss, 12).is_ok());
         prop_assert!(s_ekf_case::<f32>(seed, fault, loss, 12).is_ok());
@@ -336,23 +372,25 @@ proptest! {
         ids in proptest::collection::vec(any::<usize>(), 0..24),
         words in proptest::collection::vec(any::<u64>(), 18 * 19 + 2),
     ) {
-        let site = common::site::<f64>();
-        let init = common::initial::<f64>();
-        let mut n = Node3::<f64>::new(1, Algorithm::DgccAkf, Params::default(), site, &init).unwrap();
-        n.predict(0, 0.0).unwrap();
-        let uu: Vec<UuRange<f64>> = ranges.iter().zip(&ids).map(|(r, i)| UuRange { peer: *i % 5, range_m: f64::from_bits(*r) }).collect();
-        let ub: Vec<UbRange<f64>> = ranges.iter().zip(ids.iter().rev()).map(|(r, i)| UbRange { station: *i % 9, range_m: f64::from_bits(r.rotate_left(7)) }).collect();
-        n.update(&uu, &ub).unwrap();
-        prop_assert!(spd(n.covariance()).is_ok());
-        let own = n.message().unwrap();
-        let mut m: Msg3<f64> = own;
-        m.sender = (words[0] % 4) as u8;
-        m.trace_p = f64::from_bits(words[1]);
-        for (i, w) in words[2..20].iter().enumerate() { m.x[i] = f64::from_bits(*w); }
-        for (i, w) in words[20..].iter().enumerate() { m.info[(i / 18, i % 18)] = f64::from_bits(*w); }
-        n.fuse(&[m, own]).unwrap();
-        prop_assert!(spd(n.covariance()).is_ok());
-        prop_assert!(n.state().iter().all(|v| v.is_finite()));
+        for algo in [Algorithm::DgccAkf, Algorithm::DgccRobust] {
+            let site = common::site::<f64>();
+            let init = common::initial::<f64>();
+            let mut n = Node3::<f64>::new(1, algo, Params::default(), site, &init).unwrap();
+            n.predict(0, 0.0).unwrap();
+            let uu: Vec<UuRange<f64>> = ranges.iter().zip(&ids).map(|(r, i)| UuRange { peer: *i % 5, range_m: f64::from_bits(*r) }).collect();
+            let ub: Vec<UbRange<f64>> = ranges.iter().zip(ids.iter().rev()).map(|(r, i)| UbRange { station: *i % 9, range_m: f64::from_bits(r.rotate_left(7)) }).collect();
+            n.update(&uu, &ub).unwrap();
+            prop_assert!(spd(n.covariance()).is_ok());
+            let own = n.message().unwrap();
+            let mut m: Msg3<f64> = own;
+            m.sender = (words[0] % 4) as u8;
+            m.trace_p = f64::from_bits(words[1]);
+            for (i, w) in words[2..20].iter().enumerate() { m.x[i] = f64::from_bits(*w); }
+            for (i, w) in words[20..].iter().enumerate() { m.info[(i / 18, i % 18)] = f64::from_bits(*w); }
+            n.fuse(&[m, own]).unwrap();
+            prop_assert!(spd(n.covariance()).is_ok());
+            prop_assert!(n.state().iter().all(|v| v.is_finite()));
+        }
     }
 }
 

@@ -159,6 +159,7 @@ impl ParamArgs {
             mcc_tolerance: self.mcc_tolerance,
             max_range_m: self.max_range_m,
             min_predicted_range_m: self.min_predicted_range_m,
+            robust: Default::default(),
         };
         p.validate().map_err(|e| {
             format!("invalid filter parameters: {e:?} (see dgcc run --help for the ranges)")
@@ -173,7 +174,8 @@ pub struct RunArgs {
     /// Dataset directory (FORMATS.md).
     pub dataset: PathBuf,
     /// Algorithm name (s-ekf, d-ekf, d-akf, dcc-akf, dg-akf, dgcc-akf,
-    /// vbakf, mcc-ekf), a comma-separated list, or `all`.
+    /// vbakf, mcc-ekf, dgcc-robust), a comma-separated list, or `all` (the
+    /// paper's eight; `all,dgcc-robust` adds the robust filter).
     #[arg(long, default_value = "all")]
     pub algo: String,
     /// Output directory.
@@ -283,21 +285,25 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Parses `--algo`: `all`, or names separated by commas.
+/// Parses `--algo`: names separated by commas, where `all` stands for the
+/// paper's eight (`all,dgcc-robust` adds the robust filter).
 pub fn parse_algos(s: &str) -> Result<Vec<Algorithm>, String> {
-    if s.eq_ignore_ascii_case("all") {
-        return Ok(Algorithm::ALL.to_vec());
-    }
     let mut out = Vec::new();
     for name in s.split(',').map(str::trim) {
-        let a = Algorithm::from_name(name).ok_or_else(|| {
-            format!(
-                "unknown algorithm {name:?} (expected all or one of {})",
-                Algorithm::ALL.map(|a| a.name()).join(", ")
-            )
-        })?;
-        if !out.contains(&a) {
-            out.push(a);
+        let found: Vec<Algorithm> = if name.eq_ignore_ascii_case("all") {
+            Algorithm::ALL.to_vec()
+        } else {
+            vec![Algorithm::from_name(name).ok_or_else(|| {
+                format!(
+                    "unknown algorithm {name:?} (expected all or one of {})",
+                    Algorithm::EXTENDED.map(|a| a.name()).join(", ")
+                )
+            })?]
+        };
+        for a in found {
+            if !out.contains(&a) {
+                out.push(a);
+            }
         }
     }
     Ok(out)
@@ -782,6 +788,13 @@ mod tests {
     #[test]
     fn algo_lists() {
         assert_eq!(parse_algos("all").unwrap().len(), 8);
+        let ext = parse_algos("all,dgcc-robust").unwrap();
+        assert_eq!(ext.len(), 9);
+        assert_eq!(ext[8], Algorithm::DgccRobust);
+        assert_eq!(
+            parse_algos("dgcc-robust").unwrap(),
+            vec![Algorithm::DgccRobust]
+        );
         assert_eq!(
             parse_algos("dgcc-akf,S-EKF").unwrap(),
             vec![Algorithm::DgccAkf, Algorithm::SEkf]

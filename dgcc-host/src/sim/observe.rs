@@ -502,7 +502,12 @@ pub fn uu_rows(
                 if scenario.has_loss() && loss.uniform(k, i, j) < cfg.loss_prob {
                     continue;
                 }
-                if drop && faults.uu.iter().any(|f| f.uav == i && in_window(k, f.window)) {
+                if drop
+                    && faults
+                        .uu
+                        .iter()
+                        .any(|f| f.uav == i && in_window(k, f.window))
+                {
                     continue;
                 }
                 let d = distance(&a.state.pos, &b.state.pos);

@@ -1,0 +1,339 @@
+//! DGCC-Robust (spec §11 [design]): hand-derived cases for each mechanism.
+//!
+//! The scenario is the scripted three-UAV swarm of `common` with noise-free
+//! ranges (so every residual comes from the prior error or the injected
+//! fault and the expected weights are exact statements), converged over
+//! 100 epochs, then one faulted epoch.
+
+mod common;
+use common::{Msg3, Node3, cast_ub, cast_uu, initial, observe, run_swarm, site, truth};
+use dgcc_core::robust::igg3;
+use dgcc_core::{Algorithm, Params, RobustParams, UbRange, UuRange};
+
+/// Runs the swarm noise-free for `warm` epochs; returns the nodes (fused).
+fn warm_swarm(algo: Algorithm, params: Params<f64>, warm: u32) -> Vec<Node3<f64>> {
+    let mut rng = common::Rng(7);
+    let init = initial::<f64>();
+    let mut nodes: Vec<Node3<f64>> = (0..3)
+        .map(|i| Node3::<f64>::new(i, algo, params, site::<f64>(), &init).unwrap())
+        .collect();
+    for k in 0..warm {
+        let obs = observe(k, &mut rng, 0.0, 0.0, false);
+        let mut msgs: Vec<Msg3<f64>> = Vec::new();
+        for (i, n) in nodes.iter_mut().enumerate() {
+            n.predict(k, k as f64 * 0.1).unwrap();
+            n.update(&obs.uu[i], &obs.ub[i]).unwrap();
+            msgs.push(n.message().unwrap());
+        }
+        for n in nodes.iter_mut() {
+            n.fuse(&msgs).unwrap();
+        }
+    }
+    nodes
+}
+
+/// UAV 0's noise-free observations at epoch `k`, with `ub_fault[b]` metres
+/// added to station b's range and `uu_fault[j]` to the U-U range to peer j.
+fn faulted(
+    k: u32,
+    ub_fault: [f64; 6],
+    uu_fault: [f64; 3],
+) -> (Vec<UuRange<f64>>, Vec<UbRange<f64>>) {
+    let mut rng = common::Rng(1);
+    let obs = observe(k, &mut rng, 0.0, 0.0, false);
+    let uu = obs.uu[0]
+        .iter()
+        .map(|o| UuRange {
+            peer: o.peer,
+            range_m: o.range_m + uu_fault[o.peer],
+        })
+        .collect();
+    let ub = obs.ub[0]
+        .iter()
+        .map(|o| UbRange {
+            station: o.station,
+            range_m: o.range_m + ub_fault[o.station],
+        })
+        .collect();
+    (uu, ub)
+}
+
+fn pos_err(n: &Node3<f64>, k: u32) -> f64 {
+    let t = truth(0, k as f64 * 0.1).pos;
+    let e = n.estimate().state.pos;
+    (0..3).map(|a| (e[a] - t[a]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// One faulted update of UAV 0 after 100 clean epochs, for `algo`.
+fn one_fault(
+    algo: Algorithm,
+    params: Params<f64>,
+    ub_fault: [f64; 6],
+    uu_fault: [f64; 3],
+) -> (dgcc_core::UpdateReport<f64, 3, 6>, f64) {
+    let mut nodes = warm_swarm(algo, params, 100);
+    let n = &mut nodes[0];
+    n.predict(100, 10.0).unwrap();
+    let (uu, ub) = faulted(100, ub_fault, uu_fault);
+    let rep = n.update(&uu, &ub).unwrap();
+    let own = n.message().unwrap();
+    n.fuse(&[own]).unwrap();
+    (rep, pos_err(n, 100))
+}
+
+#[test]
+fn igg3_weights_are_the_hand_values() {
+    let (k0, k1, fl) = (2.0, 4.9, 1e-4);
+    assert_eq!(igg3(0.0, k0, k1, fl), 1.0);
+    assert_eq!(igg3(-2.0, k0, k1, fl), 1.0);
+    // (k0 / t) ((k1 - t) / (k1 - k0))^2 at t = 3: (2/3) (1.9/2.9)^2.
+    let w3 = igg3(3.0, k0, k1, fl);
+    assert!((w3 - (2.0 / 3.0) * (1.9f64 / 2.9).powi(2)).abs() < 1e-15);
+    assert_eq!(igg3(4.9, k0, k1, fl), fl);
+    assert_eq!(igg3(1e9, k0, k1, fl), fl);
+    assert_eq!(igg3(f64::NAN, k0, k1, fl), fl);
+    // Monotone non-increasing in |t| and within [floor, 1].
+    let mut last = 1.0;
+    for i in 0..200 {
+        let w = igg3(i as f64 * 0.05, k0, k1, fl);
+        assert!(w <= last && (fl..=1.0).contains(&w));
+        last = w;
+    }
+}
+
+/// With every switch off the robust filter is D-EKF, bit for bit; with only
+/// `links` on, its first update uses `A diag(s0) A^T = s0 (I + 1 1^T)`, so
+/// it equals D-EKF's first update bit for bit.
+#[test]
+fn all_off_is_d_ekf_and_equal_link_variances_give_the_structured_r() {
+    let mut off = Params::<f64>::default();
+    off.robust = RobustParams::all_off();
+    let a = run_swarm::<f64>(Algorithm::DgccRobust, off, 300, 42, true);
+    let b = run_swarm::<f64>(Algorithm::DEkf, Params::default(), 300, 42, true);
+    assert_eq!(a, b);
+
+    let mut links = off;
+    links.robust.links = true;
+    let init = initial::<f64>();
+    let mut rng = common::Rng(3);
+    let obs = observe(0, &mut rng, 2.0, 1.5, false);
+    let mut r = Node3::<f64>::new(0, Algorithm::DgccRobust, links, site(), &init).unwrap();
+    let mut d = Node3::<f64>::new(0, Algorithm::DEkf, Params::default(), site(), &init).unwrap();
+    for n in [&mut r, &mut d] {
+        n.predict(0, 0.0).unwrap();
+    }
+    let rr = r.update(&obs.uu[0], &obs.ub[0]).unwrap();
+    let rd = d.update(&obs.uu[0], &obs.ub[0]).unwrap();
+    assert_eq!(r.state(), d.state());
+    assert_eq!(r.covariance(), d.covariance());
+    assert_eq!(rr.ub.unwrap().sigma_m, rd.ub.unwrap().sigma_m);
+    assert_eq!(rr.ub.unwrap().sigma_m, 2.0);
+    assert_eq!(rr.uu.unwrap().sigma_m, 1.5);
+    // ... and the link variances then learn from the residuals.
+    assert!(r.link_noise().station_seen.iter().all(|&s| s));
+}
+
+#[test]
+fn a_reference_station_fault_is_attributed_to_the_reference() {
+    let mut f = [0.0; 6];
+    f[0] = 15.0; // BS0 is the designated reference
+    let (rep, err) = one_fault(Algorithm::DgccRobust, Params::default(), f, [0.0; 3]);
+    let rb = rep.robust.unwrap();
+    assert!(rb.station_weight[0] < 0.01, "{:?}", rb.station_weight);
+    for b in 1..6 {
+        assert!(rb.station_weight[b] > 0.99, "{:?}", rb.station_weight);
+    }
+    // The single differences were re-formed against a healthy station.
+    assert!(rb.rebased);
+    assert_ne!(rep.links.reference, Some(0));
+    let (_, err_dekf) = one_fault(Algorithm::DEkf, Params::default(), f, [0.0; 3]);
+    let (_, err_dgcc) = one_fault(Algorithm::DgccAkf, Params::default(), f, [0.0; 3]);
+    assert!(err < 0.5, "robust error {err} m");
+    assert!(
+        err_dekf > 4.0 * err && err_dgcc > 4.0 * err,
+        "{err_dekf} {err_dgcc} {err}"
+    );
+}
+
+#[test]
+fn two_simultaneous_station_steps_are_both_down_weighted() {
+    let mut f = [0.0; 6];
+    f[1] = 15.0;
+    f[3] = 15.0;
+    let (rep, err) = one_fault(Algorithm::DgccRobust, Params::default(), f, [0.0; 3]);
+    let rb = rep.robust.unwrap();
+    for b in 0..6 {
+        let w = rb.station_weight[b];
+        if b == 1 || b == 3 {
+            assert!(w < 0.01, "station {b}: {:?}", rb.station_weight);
+        } else {
+            assert!(w > 0.99, "station {b}: {:?}", rb.station_weight);
+        }
+    }
+    assert!(!rb.rebased);
+    let (_, err_dekf) = one_fault(Algorithm::DEkf, Params::default(), f, [0.0; 3]);
+    assert!(
+        err < 0.5 && err_dekf > 4.0 * err,
+        "{err} vs D-EKF {err_dekf}"
+    );
+}
+
+#[test]
+fn a_u_u_outlier_is_down_weighted() {
+    let (rep, _) = one_fault(
+        Algorithm::DgccRobust,
+        Params::default(),
+        [0.0; 6],
+        [0.0, 15.0, 0.0],
+    );
+    let rb = rep.robust.unwrap();
+    assert!(rb.peer_weight[1] < 0.01, "{:?}", rb.peer_weight);
+    assert!(rb.peer_weight[2] > 0.99, "{:?}", rb.peer_weight);
+    assert!(rb.station_weight.iter().all(|&w| w > 0.99));
+    assert_eq!(rb.inflation, 1.0);
+}
+
+#[test]
+fn a_persistent_link_noise_is_learned_on_that_link_only() {
+    // 300 epochs with station 2's range carrying +-8 m noise: its variance
+    // grows, the others stay at their floor (noise-free) and the U-U
+    // variances do not move.
+    let mut nodes = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+    let n = &mut nodes[0];
+    let mut rng = common::Rng(11);
+    for k in 100..400 {
+        n.predict(k, k as f64 * 0.1).unwrap();
+        let mut f = [0.0; 6];
+        f[2] = 8.0 * rng.normal();
+        let (uu, ub) = faulted(k, f, [0.0; 3]);
+        n.update(&uu, &ub).unwrap();
+        let own = n.message().unwrap();
+        n.fuse(&[own]).unwrap();
+    }
+    let ln = n.link_noise();
+    let floor = 0.5 * 4.0;
+    assert!(ln.station_var[2] > 10.0 * floor, "{:?}", ln.station_var);
+    for b in [0, 1, 3, 4, 5] {
+        assert!(ln.station_var[b] < 1.5 * floor, "{:?}", ln.station_var);
+    }
+    assert!(ln.peer_var.iter().all(|&v| v <= 2.25), "{:?}", ln.peer_var);
+}
+
+#[test]
+fn a_manoeuvre_inflates_the_process_noise_not_the_links() {
+    // Every range of UAV 0 is consistent with a position 6 m off the prior
+    // (as after an unmodelled acceleration): all rows grow together.
+    let mut nodes = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+    let n = &mut nodes[0];
+    let before = *n.link_noise();
+    n.predict(100, 10.0).unwrap();
+    let mut rng = common::Rng(1);
+    let obs = observe(100, &mut rng, 0.0, 0.0, false);
+    let t = truth(0, 10.0).pos;
+    let shifted = [t[0] + 6.0, t[1] - 4.0, t[2] + 3.0];
+    let d = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let ub: Vec<UbRange<f64>> = common::SITE
+        .iter()
+        .enumerate()
+        .map(|(b, s)| UbRange {
+            station: b,
+            range_m: d(shifted, *s),
+        })
+        .collect();
+    let uu: Vec<UuRange<f64>> = obs.uu[0]
+        .iter()
+        .map(|o| UuRange {
+            peer: o.peer,
+            range_m: d(shifted, truth(o.peer, 10.0).pos),
+        })
+        .collect();
+    let rep = n.update(&uu, &ub).unwrap();
+    let rb = rep.robust.unwrap();
+    assert!(rb.inflation > 1.0, "inflation {}", rb.inflation);
+    assert!(!rb.learned);
+    assert_eq!(*n.link_noise(), before);
+}
+
+#[test]
+fn containment_rejects_an_inconsistent_message_and_accepts_a_consistent_one() {
+    let mut nodes = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+    let mut rng = common::Rng(5);
+    let obs = observe(100, &mut rng, 0.0, 0.0, false);
+    let mut msgs: Vec<Msg3<f64>> = Vec::new();
+    for (i, n) in nodes.iter_mut().enumerate() {
+        n.predict(100, 10.0).unwrap();
+        n.update(&obs.uu[i], &obs.ub[i]).unwrap();
+        msgs.push(n.message().unwrap());
+    }
+    // A consistent neighbour (1) and a corrupted one (2: its estimate of
+    // UAV 2 moved by 50 m, well outside P_own + P_2).
+    let mut bad = msgs[2];
+    bad.x[3 * 2] += 50.0;
+    let rep = nodes[0].fuse(&[msgs[0], msgs[1], bad]).unwrap();
+    let c = rep.containment.unwrap();
+    assert_eq!(c[0], 1.0);
+    assert_eq!(c[1], 1.0);
+    assert!(c[2] < 0.05, "{c:?}");
+    assert!(rep.weights[2] < 0.05 * rep.weights[1], "{:?}", rep.weights);
+    let e = nodes[0].estimate_of(2).state.pos[0] - truth(2, 10.0).pos[0];
+    assert!(e.abs() < 3.0, "fused UAV 2 east error {e} m");
+    // Without containment the same message pulls the fused estimate.
+    let mut p = Params::default();
+    p.robust.containment = false;
+    let mut plain = warm_swarm(Algorithm::DgccRobust, p, 100);
+    let mut rng = common::Rng(5);
+    let obs = observe(100, &mut rng, 0.0, 0.0, false);
+    let mut m2: Vec<Msg3<f64>> = Vec::new();
+    for (i, n) in plain.iter_mut().enumerate() {
+        n.predict(100, 10.0).unwrap();
+        n.update(&obs.uu[i], &obs.ub[i]).unwrap();
+        m2.push(n.message().unwrap());
+    }
+    let mut bad = m2[2];
+    bad.x[3 * 2] += 50.0;
+    let rep = plain[0].fuse(&[m2[0], m2[1], bad]).unwrap();
+    assert!(rep.containment.is_none());
+    let e2 = plain[0].estimate_of(2).state.pos[0] - truth(2, 10.0).pos[0];
+    assert!(e2.abs() > 10.0, "uncontained error {e2} m");
+}
+
+#[test]
+fn robust_f32_agrees_with_f64_over_300_epochs() {
+    let a = run_swarm::<f64>(Algorithm::DgccRobust, Params::default(), 300, 42, true);
+    let b = run_swarm::<f32>(Algorithm::DgccRobust, Params::default(), 300, 42, true);
+    let mut worst: f64 = 0.0;
+    let mut worst_err: f64 = 0.0;
+    for k in 0..300 {
+        for u in 0..3 {
+            let d = (0..3)
+                .map(|c| (a[k][u][c] - b[k][u][c]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            worst = worst.max(d);
+            if k >= 50 {
+                worst_err = worst_err.max(common::err(&a, k as usize, u));
+            }
+        }
+    }
+    println!("dgcc-robust worst |f32 - f64| = {worst:.4} m, worst f64 error {worst_err:.2} m");
+    assert!(worst < 0.01, "{worst} m");
+    assert!(worst_err < 15.0, "{worst_err} m");
+}
+
+#[test]
+fn names_and_lists() {
+    assert_eq!(Algorithm::DgccRobust.name(), "dgcc-robust");
+    assert_eq!(Algorithm::DgccRobust.label(), "DGCC-Robust");
+    assert!(!Algorithm::ALL.contains(&Algorithm::DgccRobust));
+    assert_eq!(Algorithm::EXTENDED.len(), 9);
+    assert_eq!(
+        Algorithm::from_name("DGCC-Robust"),
+        Some(Algorithm::DgccRobust)
+    );
+    let mut bad = Params::<f64>::default();
+    bad.robust.k1 = 1.0;
+    assert!(bad.validate().is_err());
+    let _ = (cast_uu::<f32>(&[]), cast_ub::<f32>(&[]));
+}

@@ -1,0 +1,175 @@
+//! DGCC-Robust: ablation on exp1-faults and two extra fault families.
+//!
+//! `cargo run --release -p dgcc-host --example robust_ablation -- [runs] [case]`
+//! with `case` one of `ablation` (exp1-faults, each mechanism off with the
+//! others on, and all off), `steps` (exp1 plus +15 m steps on UAV 3's ranges
+//! to BS1 and BS3 in [2000, 2500) and on BS0, the reference, in [3000, 3500)).
+//! Monte Carlo over `runs` independent simulations (common random numbers),
+//! printing the mean of RMS3D(t) per period for UAV 3 and for all UAVs.
+
+use dgcc_core::{Algorithm, Params, RobustParams};
+use dgcc_host::cli::scenario_task;
+use dgcc_host::dataset::Period;
+use dgcc_host::engine::{Prepared, Start};
+use dgcc_host::montecarlo::{self, Grid, McOptions, Task, Variant, cells, eval_periods};
+use dgcc_host::sim::observe::{Scenario, SimConfig, simulate_on_truth};
+use dgcc_host::sim::trajectory::{self, RoutePlan};
+
+fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Variant {
+    let mut params = Params::<f64>::default();
+    params.robust = robust;
+    Variant {
+        name: name.into(),
+        algo,
+        params,
+    }
+}
+
+fn variants(ablation: bool) -> Vec<Variant> {
+    let on = RobustParams::<f64>::default();
+    let mut v = vec![
+        variant("d-ekf", Algorithm::DEkf, on),
+        variant("dgcc-akf", Algorithm::DgccAkf, on),
+        variant("mcc-ekf", Algorithm::MccEkf, on),
+        variant("dgcc-robust", Algorithm::DgccRobust, on),
+    ];
+    if ablation {
+        let off = |f: fn(&mut RobustParams<f64>)| {
+            let mut r = on;
+            f(&mut r);
+            r
+        };
+        v.push(variant(
+            "-links",
+            Algorithm::DgccRobust,
+            off(|r| r.links = false),
+        ));
+        v.push(variant(
+            "-robust_weights",
+            Algorithm::DgccRobust,
+            off(|r| r.robust_weights = false),
+        ));
+        v.push(variant(
+            "-manoeuvre",
+            Algorithm::DgccRobust,
+            off(|r| r.manoeuvre = false),
+        ));
+        v.push(variant(
+            "-containment",
+            Algorithm::DgccRobust,
+            off(|r| r.containment = false),
+        ));
+        v.push(variant(
+            "all-off",
+            Algorithm::DgccRobust,
+            RobustParams::all_off(),
+        ));
+    }
+    v
+}
+
+/// exp1 with +15 m steps: UAV 3 (index 2) to BS1 and BS3 in [2000, 2500),
+/// to BS0 (the reference) in [3000, 3500).
+fn steps_task<'a>(
+    truth: &'a [dgcc_host::dataset::TruthRow],
+    seed: u64,
+) -> Result<Task<'a>, String> {
+    let epochs = (truth.len() / trajectory::UAVS) as u32;
+    let make = move |k: u32| {
+        let mut ds = simulate_on_truth(
+            &SimConfig::default(),
+            Scenario::Exp1,
+            truth.to_vec(),
+            seed,
+            k,
+        )
+        .map_err(|e| e.to_string())?;
+        for r in ds.ub.iter_mut() {
+            let two = (2000..2500).contains(&r.epoch) && (r.station == 1 || r.station == 3);
+            let refe = (3000..3500).contains(&r.epoch) && r.station == 0;
+            if r.uav == 2 && (two || refe) {
+                r.range_m += 15.0;
+            }
+        }
+        ds.meta.periods = vec![
+            Period {
+                name: "two-steps".into(),
+                uav: Some(2),
+                epochs: vec![[2000, 2500]],
+            },
+            Period {
+                name: "ref-step".into(),
+                uav: Some(2),
+                epochs: vec![[3000, 3500]],
+            },
+            Period {
+                name: "normal".into(),
+                uav: None,
+                epochs: vec![[300, 2000], [2500, 3000], [3500, epochs]],
+            },
+        ];
+        Ok::<_, String>(ds)
+    };
+    let ds0 = make(0)?;
+    let grid = Grid::from_dataset(&ds0, 0, epochs.saturating_sub(1)).ok_or("no truth")?;
+    let periods = eval_periods(&ds0.meta.periods, &grid);
+    let cells = cells(&periods, grid.uavs);
+    Ok(Task {
+        name: "exp1-steps".into(),
+        grid,
+        periods,
+        cells,
+        variants: variants(false),
+        make: Box::new(move |k| {
+            let ds = make(k)?;
+            let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
+            let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
+            Ok((prep, start))
+        }),
+    })
+}
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().collect();
+    let runs: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let case = args.get(2).map_or("ablation", String::as_str);
+    let truth = trajectory::generate(&RoutePlan::paper(), 4500).map_err(|e| e.to_string())?;
+    let task = match case {
+        "steps" => steps_task(&truth, 1)?,
+        _ => scenario_task(Scenario::Exp1Faults, &truth, 1, variants(true))?,
+    };
+    let opts = McOptions {
+        runs,
+        jobs: 0,
+        progress: false,
+    };
+    let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, None)?;
+    let rows = montecarlo::summarise(&task, &accs[0], "dgcc-akf", 1)?;
+    let mut periods: Vec<String> = Vec::new();
+    for r in &rows {
+        if !periods.contains(&r.period) {
+            periods.push(r.period.clone());
+        }
+    }
+    for uav in [Some(2), None] {
+        println!(
+            "\n{} ({runs} runs), mean RMS3D(t) in m, uav {}",
+            task.name,
+            uav.map_or("all".into(), |u| u.to_string())
+        );
+        println!("| variant | {} |", periods.join(" | "));
+        println!("|---|{}", "---|".repeat(periods.len()));
+        for v in &task.variants {
+            let cells: Vec<String> = periods
+                .iter()
+                .map(|p| {
+                    rows.iter()
+                        .find(|r| r.algo == v.name && r.uav == uav && &r.period == p)
+                        .map_or("-".into(), |r| format!("{:.2}", r.mean))
+                })
+                .collect();
+            println!("| {} | {} |", v.name, cells.join(" | "));
+        }
+    }
+    Ok(())
+}
