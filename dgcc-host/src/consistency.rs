@@ -3,7 +3,7 @@
 //! of its fused covariance, `e` its position error, m), its mean over runs
 //! and a period's epochs (ANEES), the 95 % band of the ANEES for N runs,
 //! `[chi2_ppf(0.025, 3N), chi2_ppf(0.975, 3N)] / N`, and the fraction of
-//! UAV-epochs with NEES <= [`CHI2_95_3DOF`]; `consistency.csv` (FORMATS.md)
+//! UAV-epochs with NEES <= [`CHI2_95_3DOF`]; `consistency.csv` (docs/formats.md)
 //! and a Markdown table per scenario.
 //!
 //! An epoch whose covariance block is not symmetric positive definite (or
@@ -15,7 +15,7 @@ use std::fmt::Write as _;
 use crate::montecarlo::{Acc, Task};
 use crate::stats::{CHI2_95_3DOF, StatsError, anees_band_3dof};
 
-/// `consistency.csv` header (FORMATS.md).
+/// `consistency.csv` header (docs/formats.md).
 pub const CONSISTENCY_HEADER: &str =
     "algo,uav,period,anees,anees_lo95,anees_hi95,frac_nees_le_chi2_95";
 

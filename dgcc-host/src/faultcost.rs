@@ -4,7 +4,7 @@
 //! the faulted data with exactly the faulty rows removed, over the same
 //! twin D-EKF. "Mean 3D error" is `mean_m` of `summary.csv`: the mean over
 //! the period's epochs of `RMS3D(t)` (spec §9). `fault_cost.csv`
-//! (FORMATS.md), a Markdown table per fault family, and the combined
+//! (docs/formats.md), a Markdown table per fault family, and the combined
 //! `faults.md` of `dgcc reproduce`.
 
 use std::fmt::Write as _;
@@ -16,7 +16,7 @@ use crate::montecarlo::{Acc, Task};
 use crate::report::{PAPER_TABLE5, TABLE5_ALGOS};
 use crate::stats::{self, StatsError};
 
-/// `fault_cost.csv` header (FORMATS.md).
+/// `fault_cost.csv` header (docs/formats.md).
 pub const FAULT_COST_HEADER: &str =
     "algo,uav,period,mean_m,twin_dekf_mean_m,fault_cost,clairvoyant_dekf_mean_m,clairvoyant_cost";
 
