@@ -292,8 +292,8 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
 
 /// Containment test of a neighbour's message against the own estimate
 /// (spec §11 \[design\]): for every UAV block u (its 3 positions and 3
-/// velocities) `d2_u = dx_u^T (P_own,u + P_msg,u)^-1 dx_u` with `dx = x_msg
-/// - x_own`, `P_msg = Y^-1`; the scale is `min(1, chi2 / max_u d2_u)` (1 for
+/// velocities) `d2_u = dx_u^T (P_own,u + P_msg,u)^-1 dx_u` with
+/// `dx = x_msg - x_own`, `P_msg = Y^-1`; the scale is `min(1, chi2 / max_u d2_u)` (1 for
 /// a consistent message, continuous above the level). `None` if a block
 /// covariance is not positive definite or a value is not finite (the
 /// message is then left out: scale 0).

@@ -468,10 +468,12 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             self.links = links;
         }
         if rr.rebased {
-            if let Some(old) = report.links.reference {
-                if let Some(s) = report.links.stations.get_mut(old) {
-                    *s = observation::LinkStatus::Used;
-                }
+            if let Some(s) = report
+                .links
+                .reference
+                .and_then(|old| report.links.stations.get_mut(old))
+            {
+                *s = observation::LinkStatus::Used;
             }
             let new = rows.reference.map(usize::from);
             if let Some(s) = new.and_then(|b| report.links.stations.get_mut(b)) {

@@ -106,8 +106,10 @@ fn igg3_weights_are_the_hand_values() {
 /// it equals D-EKF's first update bit for bit.
 #[test]
 fn all_off_is_d_ekf_and_equal_link_variances_give_the_structured_r() {
-    let mut off = Params::<f64>::default();
-    off.robust = RobustParams::all_off();
+    let off = Params::<f64> {
+        robust: RobustParams::all_off(),
+        ..Default::default()
+    };
     let a = run_swarm::<f64>(Algorithm::DgccRobust, off, 300, 42, true);
     let b = run_swarm::<f64>(Algorithm::DEkf, Params::default(), 300, 42, true);
     assert_eq!(a, b);
@@ -313,7 +315,7 @@ fn robust_f32_agrees_with_f64_over_300_epochs() {
                 .sqrt();
             worst = worst.max(d);
             if k >= 50 {
-                worst_err = worst_err.max(common::err(&a, k as usize, u));
+                worst_err = worst_err.max(common::err(&a, k, u));
             }
         }
     }
