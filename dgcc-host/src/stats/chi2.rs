@@ -175,7 +175,7 @@ pub fn chi2_quantile(p: f64, k: f64) -> Result<f64, StatsError> {
         }
         let d = dg(y);
         let mut next = y - gy / d;
-        if !(next > lo && next < hi) || !next.is_finite() {
+        if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
         }
         if (next - y).abs() <= 4.0 * f64::EPSILON * y.abs() {
