@@ -136,7 +136,13 @@ fn main() -> Result<(), String> {
     let truth = trajectory::generate(&RoutePlan::paper(), 4500).map_err(|e| e.to_string())?;
     let task = match case {
         "steps" => steps_task(&truth, 1)?,
-        _ => scenario_task(Scenario::Exp1Faults, &truth, 1, SimConfig::default(), variants(true))?,
+        _ => scenario_task(
+            Scenario::Exp1Faults,
+            &truth,
+            1,
+            SimConfig::default(),
+            variants(true),
+        )?,
     };
     let opts = McOptions {
         runs,
