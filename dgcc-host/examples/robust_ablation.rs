@@ -16,12 +16,13 @@ use dgcc_host::sim::observe::{Scenario, SimConfig, simulate_on_truth};
 use dgcc_host::sim::trajectory::{self, RoutePlan};
 
 fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Variant {
-    let mut params = Params::<f64>::default();
-    params.robust = robust;
     Variant {
         name: name.into(),
         algo,
-        params,
+        params: Params::<f64> {
+            robust,
+            ..Params::default()
+        },
     }
 }
 
