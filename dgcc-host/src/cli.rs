@@ -12,14 +12,14 @@ use clap::{Args, Parser, Subcommand};
 use dgcc_core::{Algorithm, Params};
 
 use crate::dataset::Period;
-use crate::dataset::{Dataset, read_dataset, write_dataset};
+use crate::dataset::{read_dataset, write_dataset};
 use crate::engine::{Prepared, Start};
 use crate::montecarlo::{
     self, Acc, Grid, McOptions, SummaryRow, Task, Variant, cells, eval_periods,
 };
 use crate::report;
-use crate::sim::observe::{FaultModel, Scenario, SimConfig, UuFault, simulate, simulate_on_truth};
-use crate::sim::replay::redraw_uu;
+use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_on_truth, simulate_with};
+use crate::sim::replay::redraw_all;
 use crate::sim::trajectory::{self, RoutePlan};
 
 /// DGCC-AKF host harness: simulate the paper's scenarios, run the eight
@@ -55,9 +55,18 @@ pub enum Command {
 /// `dgcc simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// exp1, exp2, exp3, exp4 or exp1-faults.
+    /// exp1, exp2, exp3, exp4, or a fault family: exp1-faults, faults-ref,
+    /// faults-multi, faults-nlos.
     #[arg(long)]
     pub scenario: String,
+    /// The fault-free twin of a fault scenario (spec §11): same trajectories
+    /// and noise draws, no fault (its faults declared with status absent).
+    #[arg(long, conflicts_with = "drop_faulty")]
+    pub no_faults: bool,
+    /// Clairvoyant exclusion (spec §11): the faulted data with exactly the
+    /// faulty rows removed (its faults declared with status dropped).
+    #[arg(long)]
+    pub drop_faulty: bool,
     /// Seed of the noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -267,17 +276,39 @@ fn scenario(name: &str) -> Result<Scenario, String> {
 
 fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     let sc = scenario(&a.scenario)?;
-    let ds = simulate(sc, a.seed, a.run, a.epochs).map_err(|e| e.to_string())?;
+    let (twin, flag) = match (a.no_faults, a.drop_faulty) {
+        (true, _) => (Twin::NoFaults, "--no-faults"),
+        (_, true) => (Twin::DropFaulty, "--drop-faulty"),
+        _ => (Twin::Faulted, ""),
+    };
+    if twin != Twin::Faulted && !sc.is_fault_family() {
+        return Err(format!(
+            "{flag} needs a scenario with faults ({}); {} has none",
+            Scenario::FAULT_FAMILIES.map(Scenario::name).join(", "),
+            sc.name()
+        ));
+    }
+    let cfg = SimConfig {
+        twin,
+        ..SimConfig::default()
+    };
+    let ds = simulate_with(&cfg, sc, a.seed, a.run, a.epochs).map_err(|e| e.to_string())?;
     write_dataset(&ds, &a.out).map_err(|e| e.to_string())?;
     println!(
-        "dgcc: wrote {} (seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods) to {}",
+        "dgcc: wrote {}{} (seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods, {} faults) to {}",
         sc.name(),
+        match twin {
+            Twin::Faulted => "",
+            Twin::NoFaults => ", fault-free twin",
+            Twin::DropFaulty => ", clairvoyant twin",
+        },
         a.seed,
         a.run,
         a.epochs,
         ds.ub.len(),
         ds.uu.len(),
         ds.meta.periods.len(),
+        ds.meta.faults.len(),
         a.out.display()
     );
     Ok(())
@@ -303,56 +334,10 @@ pub fn parse_algos(s: &str) -> Result<Vec<Algorithm>, String> {
     Ok(out)
 }
 
-/// The U-U faults a replay Monte Carlo regenerates: every window of the
-/// dataset's `uu-fault` period, and of `concurrent` (U-U and U-B at once,
-/// spec §9), for the period's UAV, with the fault model of spec §9.
-pub fn uu_faults(ds: &Dataset) -> Vec<UuFault> {
-    ds.meta
-        .periods
-        .iter()
-        .filter(|p| p.name == "uu-fault" || p.name == "concurrent")
-        .flat_map(|p| {
-            let uavs: Vec<usize> = match p.uav {
-                Some(u) => vec![u],
-                None => (0..ds.meta.uavs).collect(),
-            };
-            uavs.into_iter().flat_map(move |uav| {
-                p.epochs.iter().map(move |&window| UuFault {
-                    uav,
-                    window,
-                    model: FaultModel::default(),
-                })
-            })
-        })
-        .collect()
-}
-
-/// Run k of a replay Monte Carlo: every U-U row redrawn from the truth,
-/// with the U-U faults of [`uu_faults`]. `redraw_uu` takes one fault; the
-/// draws are addressed by (seed, run, stream, epoch, uav, link), so the
-/// rows inside each fault window are taken from that fault's redraw and the
-/// others from the fault-free one, which is the redraw with every fault.
-pub fn redraw_all(ds: &Dataset, seed: u64, run: u32) -> Result<Vec<crate::dataset::UuRow>, String> {
-    let truth = ds
-        .truth
-        .as_deref()
-        .ok_or("a Monte Carlo replay (--mc > 1) needs truth.csv")?;
-    let mut rows = redraw_uu(ds, truth, seed, run, None).map_err(|e| e.to_string())?;
-    for f in uu_faults(ds) {
-        let faulted = redraw_uu(ds, truth, seed, run, Some(&f)).map_err(|e| e.to_string())?;
-        for (r, fr) in rows.iter_mut().zip(faulted) {
-            if r.uav == f.uav && r.epoch >= f.window[0] && r.epoch < f.window[1] {
-                *r = fr;
-            }
-        }
-    }
-    Ok(rows)
-}
-
 /// The periods a dataset is evaluated over. A replay (a dataset with a
 /// `first-200s` period, spec §9) is evaluated like the paper's Table 7: its
 /// fault windows for every UAV, not only the faulted one (the dataset's
-/// own periods, which say whose rows are faulted, drive the U-U redraw).
+/// `[[fault]]` entries, not its periods, say whose rows the U-U redraw faults).
 fn replay_evaluation_periods(periods: &[Period]) -> Vec<Period> {
     if !periods.iter().any(|p| p.name == "first-200s") {
         return periods.to_vec();
@@ -379,6 +364,20 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
     if a.mc > 1 && ds.truth.is_none() {
         return Err(
             "--mc > 1 needs truth.csv in the dataset (the U-U rows are redrawn from it)".into(),
+        );
+    }
+    if a.mc > 1
+        && ds.meta.faults.is_empty()
+        && ds
+            .meta
+            .periods
+            .iter()
+            .any(|p| p.name == "uu-fault" || p.name == "concurrent")
+    {
+        eprintln!(
+            "dgcc: warning: {} has fault periods but declares no [[fault]]: the U-U redraw injects no fault \
+             (faults are read from [[fault]] entries, format_version 2, not from period names)",
+            a.dataset.display()
         );
     }
     let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
@@ -424,7 +423,7 @@ fn cmd_run(a: &RunArgs) -> Result<(), String> {
             if k == 0 {
                 Ok((prep0.clone(), start0.clone()))
             } else {
-                let uu = redraw_all(dsr, seed, k)?;
+                let uu = redraw_all(dsr, seed, k).map_err(|e| e.to_string())?;
                 let p = Prepared::new(dsr, Some(&uu)).map_err(|e| e.to_string())?;
                 Ok((p, start0.clone()))
             }
@@ -787,16 +786,6 @@ mod tests {
             vec![Algorithm::DgccAkf, Algorithm::SEkf]
         );
         assert!(parse_algos("kf").unwrap_err().contains("unknown algorithm"));
-    }
-
-    /// The combined redraw equals the simulator's own U-U rows when the
-    /// seed and run are the simulator's (same addressed draws, both faults).
-    #[test]
-    fn redraw_with_every_fault_window_matches_the_simulator() {
-        let ds = simulate(Scenario::Exp1Faults, 5, 3, 3600).unwrap();
-        let rows = redraw_all(&ds, 5, 3).unwrap();
-        assert_eq!(rows.len(), ds.uu.len());
-        assert!(rows.iter().zip(&ds.uu).all(|(a, b)| a == b));
     }
 
     /// Monte Carlo is bit-identical with 1 and 2 threads.

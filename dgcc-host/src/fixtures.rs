@@ -8,7 +8,10 @@
 //!   around the start of the U-U fault on uav 2 at epoch 2500): the rows,
 //!   truth and periods of the replay clipped to the window, epoch numbers and
 //!   times kept, `init.csv` = the truth at the slice's first epoch (the
-//!   replay's own init is at epoch 0). Small enough for a firmware test.
+//!   replay's own init is at epoch 0); of the declared faults those whose
+//!   windows meet the slice, kept whole (a fault's windows describe its
+//!   injection: the composite ramp runs over the whole window, so a redraw
+//!   of the slice gives the replay's values). Small enough for a firmware test.
 //!
 //! Every value is a pure function of the generator's code (its random
 //! streams are counter-based), and the writer prints the shortest decimal
@@ -50,7 +53,9 @@ pub fn replay_fixture() -> Result<Dataset, FixtureError> {
 }
 
 /// `ds` cut to the half-open epoch window `[lo, hi)`: rows, truth and
-/// periods clipped, init = truth at `lo` (`ds` must have truth there).
+/// periods clipped, init = truth at `lo` (`ds` must have truth there); the
+/// faults with a window meeting `[lo, hi)` kept unclipped, the others left
+/// out (and the format version 1 when none is left).
 pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     let inside = |e: u32| (lo..hi).contains(&e);
     let truth = ds.truth.as_ref().map(|t| {
@@ -86,6 +91,12 @@ pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     let mut out = ds.clone();
     out.meta.name = format!("{}-slice-{lo}-{hi}", ds.meta.name);
     out.meta.periods = periods;
+    out.meta
+        .faults
+        .retain(|f| f.epochs.iter().any(|w| w[0] < hi && lo < w[1]));
+    if out.meta.faults.is_empty() {
+        out.meta.format_version = 1;
+    }
     out.ub.retain(|r| inside(r.epoch));
     out.uu.retain(|r| inside(r.epoch));
     out.truth = truth;

@@ -72,8 +72,18 @@ pub struct PeriodDef {
     pub idx: Vec<usize>,
 }
 
-/// Names of fault windows: their complement is `normal`.
-pub const FAULT_PERIODS: [&str; 3] = ["uu-fault", "ub-fault", "concurrent"];
+/// Names of fault windows (those of every simulated fault family,
+/// `Scenario::fault_periods`): their complement is `normal`.
+pub const FAULT_PERIODS: [&str; 8] = [
+    "uu-fault",
+    "ub-fault",
+    "concurrent",
+    "f-ref",
+    "f-2st",
+    "f-uu",
+    "f-nlos",
+    "f-link",
+];
 
 /// The dataset's periods on `grid`, plus `all` (every epoch, every UAV)
 /// and, for a dataset with fault windows, `normal` (their complement for the

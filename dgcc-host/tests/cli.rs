@@ -290,3 +290,77 @@ fn small_reproduce_writes_its_files() {
     );
     let _ = fs::remove_dir_all(&o);
 }
+
+#[test]
+fn simulate_writes_a_fault_family_and_its_twins() {
+    let read = |d: &Path| dgcc_host::dataset::read_dataset(d).unwrap();
+    let mut sets = Vec::new();
+    for flag in [None, Some("--no-faults"), Some("--drop-faulty")] {
+        let d = tmp(&format!("family-{}", flag.unwrap_or("faulted")));
+        let mut args = vec![
+            "simulate",
+            "--scenario",
+            "faults-multi",
+            "--seed",
+            "3",
+            "--epochs",
+            "1100",
+            "--out",
+            d.to_str().unwrap(),
+        ];
+        args.extend(flag);
+        let out = dgcc(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let toml = fs::read_to_string(d.join("dataset.toml")).unwrap();
+        let status = match flag {
+            None => "injected",
+            Some("--no-faults") => "absent",
+            _ => "dropped",
+        };
+        assert_eq!(toml.matches("[[fault]]").count(), 3, "{toml}");
+        assert_eq!(
+            toml.matches(&format!("status = \"{status}\"")).count(),
+            3,
+            "{toml}"
+        );
+        assert!(toml.starts_with("format_version = 2\n"), "{toml}");
+        sets.push(read(&d));
+        let _ = fs::remove_dir_all(&d);
+    }
+    // Epochs 1000..1100 of the +12/+18 m steps on UAV1-BS1/BS2: 200 rows.
+    let (f, n, c) = (&sets[0], &sets[1], &sets[2]);
+    let differ = f.ub.iter().zip(&n.ub).filter(|(a, b)| a != b).count();
+    assert_eq!(differ, 200);
+    assert_eq!(c.ub.len(), f.ub.len() - 200);
+    assert_eq!(f.uu, n.uu);
+    // The flags exclude each other, and need a scenario with faults.
+    let o = tmp("family-bad");
+    let o = o.to_str().unwrap();
+    for args in [
+        &["simulate", "--scenario", "exp1", "--no-faults", "--out", o][..],
+        &[
+            "simulate",
+            "--scenario",
+            "exp2",
+            "--drop-faulty",
+            "--out",
+            o,
+        ][..],
+        &[
+            "simulate",
+            "--scenario",
+            "faults-ref",
+            "--no-faults",
+            "--drop-faulty",
+            "--out",
+            o,
+        ][..],
+        &["simulate", "--scenario", "faults-none", "--out", o][..],
+    ] {
+        assert_one_line_error(&dgcc(args));
+    }
+}

@@ -7,6 +7,7 @@ use dgcc_host::fixtures::{
     FIXTURES, FixturesArgs, SLICE_EPOCHS, check_fixtures, replay_fixture, replay_slice_fixture,
     run_cli, write_fixtures,
 };
+use dgcc_host::sim::replay::{redraw_all, replay_uu_fault};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures")
@@ -45,6 +46,10 @@ fn committed_fixtures_read_back_as_generated() {
         (fault.uav, fault.epochs.clone()),
         (Some(2), vec![[2500, SLICE_EPOCHS[1]]])
     );
+    // The slice declares the replay's U-U fault, whole (the U-B anomaly at
+    // [1200, 1300) lies outside it), and its redraw is the slice's own rows.
+    assert_eq!(slice.meta.faults, vec![replay_uu_fault()]);
+    assert_eq!(redraw_all(&slice, 2026, 0).unwrap(), slice.uu);
 }
 
 #[test]

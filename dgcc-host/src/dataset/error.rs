@@ -162,7 +162,7 @@ pub enum DatasetError {
     Reference { loc: Box<Location>, message: String },
 
     /// A `format_version` this reader does not know.
-    #[error("{loc}: expected format_version 1, found {found}")]
+    #[error("{loc}: expected format_version 1 or 2, found {found}")]
     FormatVersion { loc: Box<Location>, found: String },
 
     /// `dataset.toml` is not valid TOML or does not have the expected keys.

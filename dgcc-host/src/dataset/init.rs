@@ -437,6 +437,7 @@ mod tests {
                 uavs: 3,
                 frame: "local ENU".into(),
                 periods: vec![],
+                faults: vec![],
             },
             site: Site {
                 stations: SITE

@@ -5,10 +5,13 @@
 //! stated on a field; code that builds a `Dataset` by hand (the simulator)
 //! must keep them too (`Dataset::validate` checks them).
 
-/// `dataset.toml`: format version, name, rate, UAV count, frame and periods.
+/// `dataset.toml`: format version, name, rate, UAV count, frame, periods
+/// and declared faults.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Meta {
-    /// Only 1 is known.
+    /// 1 or 2. Version 2 is version 1 plus `[[fault]]` entries: a dataset
+    /// with faults must be version 2, one without may be either (the
+    /// simulator writes 1 then, so fault-free datasets read as before).
     pub format_version: u32,
     pub name: String,
     /// Epoch rate in Hz (> 0); the nominal epoch period is `1 / rate_hz`.
@@ -19,6 +22,203 @@ pub struct Meta {
     pub frame: String,
     /// Named evaluation periods (half-open epoch windows).
     pub periods: Vec<Period>,
+    /// Declared faults (`[[fault]]`, format version 2): which rows carry an
+    /// error beyond the nominal noise, where and of what kind. A replay Monte
+    /// Carlo regenerates exactly the `injected` U-U faults declared here.
+    pub faults: Vec<Fault>,
+}
+
+/// Lowest and highest `format_version` the reader knows.
+pub const FORMAT_VERSIONS: [u32; 2] = [1, 2];
+/// The first format version with `[[fault]]` entries.
+pub const FAULTS_FORMAT_VERSION: u32 = 2;
+
+/// A declared fault: the rows it hits (`target`), in which epochs
+/// (`epochs`, ascending, non-overlapping half-open windows), how (`kind`),
+/// and whether the dataset's rows carry it (`status`).
+///
+/// A row is *targeted* when it is a row of `target` at an epoch inside one of
+/// the windows; it is *faulty* when the kind adds an error to it at that
+/// epoch (every targeted row, except for [`FaultKind::Flaky`], whose
+/// good blocks are not faulty). Faults on the same row add up.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fault {
+    pub target: FaultTarget,
+    /// Half-open epoch windows `[start, end)`, ascending and non-overlapping
+    /// (`end` of one <= `start` of the next). They describe the injection and
+    /// may extend beyond the dataset's epochs (e.g. in a slice): a ramp or a
+    /// burst pattern is counted from the window's own start.
+    pub epochs: Vec<[u32; 2]>,
+    pub kind: FaultKind,
+    pub status: FaultStatus,
+}
+
+impl Fault {
+    /// The window of [`Fault::epochs`] that holds `epoch`, if any.
+    pub fn window_at(&self, epoch: u32) -> Option<[u32; 2]> {
+        self.epochs
+            .iter()
+            .copied()
+            .find(|w| epoch >= w[0] && epoch < w[1])
+    }
+}
+
+/// The rows a [`Fault`] hits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FaultTarget {
+    /// The range from UAV `uav` to station `station` (`rows = "ub"`). A fault
+    /// on the reference station's range enters every single difference of
+    /// that UAV.
+    Ub { uav: usize, station: usize },
+    /// UAV `uav`'s own copy of its U-U link to `peer` (`rows = "uu"`), or of
+    /// its links to every peer when `peer` is `None`. The peer's copy of the
+    /// same link is its own row: "both copies of one link" is two faults,
+    /// `uav i -> peer j` and `uav j -> peer i`.
+    Uu { uav: usize, peer: Option<usize> },
+}
+
+impl FaultTarget {
+    /// The UAV whose rows are hit.
+    pub fn uav(&self) -> usize {
+        match *self {
+            FaultTarget::Ub { uav, .. } | FaultTarget::Uu { uav, .. } => uav,
+        }
+    }
+
+    /// Whether the U-B row (uav, station) is one of the target's rows.
+    pub fn hits_ub(&self, uav: usize, station: usize) -> bool {
+        *self == FaultTarget::Ub { uav, station }
+    }
+
+    /// Whether the U-U row (uav, peer) is one of the target's rows.
+    pub fn hits_uu(&self, uav: usize, peer: usize) -> bool {
+        matches!(*self, FaultTarget::Uu { uav: u, peer: p } if u == uav && p.is_none_or(|p| p == peer))
+    }
+}
+
+/// What a fault adds to a faulty row (on top of the row's nominal noise),
+/// metres. The random parts are drawn by the simulator from their own
+/// streams (`sim::rng`), keyed by the Monte Carlo `(seed, run)`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FaultKind {
+    /// The paper's fault (spec §9), `kind = "composite"`.
+    Composite(CompositeFault),
+    /// A constant offset `offset_m` in every targeted epoch, `kind = "step"`.
+    Step { offset_m: f64 },
+    /// A long NLOS-like episode, `kind = "nlos"`.
+    Nlos(NlosFault),
+    /// Intermittent large errors, `kind = "flaky"`.
+    Flaky(FlakyFault),
+    /// An error that is in the recorded data and that no generator makes or
+    /// removes (the replay's natural U-B anomaly), `kind = "recorded"`: the
+    /// declaration only says which rows are faulty (every targeted row).
+    Recorded,
+}
+
+impl FaultKind {
+    /// The `kind` string of `dataset.toml`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FaultKind::Composite(_) => "composite",
+            FaultKind::Step { .. } => "step",
+            FaultKind::Nlos(_) => "nlos",
+            FaultKind::Flaky(_) => "flaky",
+            FaultKind::Recorded => "recorded",
+        }
+    }
+}
+
+/// The paper's composite fault (spec §9): with `w` the epoch offset inside a
+/// window of length `W`, a bias `bias_max_m * min(1, w / (W/2))` (the ramp
+/// restarts in each window), plus N(0, `sigma_m`^2), plus `outlier_m` with
+/// probability `outlier_prob`; noise and outlier drawn independently per
+/// range and epoch. `Default` is the paper's: 2 m, 8 m, 0.05, +20 m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompositeFault {
+    /// Final bias of the ramp, metres (2).
+    pub bias_max_m: f64,
+    /// Standard deviation of the extra Gaussian noise, metres (8).
+    pub sigma_m: f64,
+    /// Probability of an outlier per range and epoch (0.05).
+    pub outlier_prob: f64,
+    /// Outlier size, metres, added (+20).
+    pub outlier_m: f64,
+}
+
+impl Default for CompositeFault {
+    fn default() -> Self {
+        Self {
+            bias_max_m: 2.0,
+            sigma_m: 8.0,
+            outlier_prob: 0.05,
+            outlier_m: 20.0,
+        }
+    }
+}
+
+/// A long NLOS-like episode: a slowly varying positive bias
+/// `b(k) = mid + half * s(k)` with `mid = (bias_min_m + bias_max_m) / 2`,
+/// `half = (bias_max_m - bias_min_m) / 2` and
+/// `s(k) = sum_j a_j sin(2 pi k / P_j + phi_j) / sum_j a_j` in [-1, 1]
+/// (a band-limited process: periods `P_j = periods_epochs[j]` epochs,
+/// weights `a_j = P_j / P_0`, so each component has the same peak slope;
+/// phases `phi_j` uniform in [0, 2 pi) per (seed, run, row); `k` the absolute
+/// epoch), so `b` stays in [`bias_min_m`, `bias_max_m`]; plus, with
+/// probability `spike_prob` per epoch, a spike of `spike_m`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NlosFault {
+    /// Lowest bias, metres (>= 0).
+    pub bias_min_m: f64,
+    /// Highest bias, metres (>= `bias_min_m`).
+    pub bias_max_m: f64,
+    /// Periods of the bias components, epochs (1 to 8 of them, each >= 1).
+    pub periods_epochs: Vec<u32>,
+    /// Probability of a spike per epoch, [0, 1].
+    pub spike_prob: f64,
+    /// Spike size, metres, added to the bias.
+    pub spike_m: f64,
+}
+
+/// Intermittent errors: each window is cut into consecutive blocks of
+/// `burst_epochs` epochs from its start; a block is bad with probability
+/// `prob` (drawn per block and (seed, run)), and every epoch of a bad block
+/// gets `error_m`. The rows of a good block are not faulty. For U-U rows the
+/// draw belongs to the unordered link {uav, peer}, so both copies of a link,
+/// when both are targeted, go bad in the same blocks (the link is flaky).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlakyFault {
+    /// Probability that a block is bad, [0, 1] (the expected fraction of
+    /// faulty epochs).
+    pub prob: f64,
+    /// Error of a bad epoch, metres.
+    pub error_m: f64,
+    /// Block length, epochs (>= 1; 1: independent epochs).
+    pub burst_epochs: u32,
+}
+
+/// Whether a dataset's rows carry a declared fault (spec §11 twins).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum FaultStatus {
+    /// The rows carry the fault (`status = "injected"`, the default).
+    #[default]
+    Injected,
+    /// The fault-free twin: the rows are as without the fault
+    /// (`status = "absent"`).
+    Absent,
+    /// Clairvoyant exclusion: the faulty rows are removed from the dataset
+    /// (`status = "dropped"`).
+    Dropped,
+}
+
+impl FaultStatus {
+    /// The `status` string of `dataset.toml`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultStatus::Injected => "injected",
+            FaultStatus::Absent => "absent",
+            FaultStatus::Dropped => "dropped",
+        }
+    }
 }
 
 /// A named evaluation period: half-open epoch windows `[start, end)`, for one UAV or all.

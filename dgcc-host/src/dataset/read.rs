@@ -21,7 +21,10 @@ use serde::Deserialize;
 
 use super::error::{DatasetError, Location};
 use super::geodetic::geodetic_to_enu;
-use super::model::{Dataset, Kinematic, Meta, Period, Site, Station, TruthRow, UbRow, UuRow};
+use super::model::{
+    CompositeFault, Dataset, Fault, FaultKind, FaultStatus, FaultTarget, FlakyFault, Kinematic,
+    Meta, NlosFault, Period, Site, Station, TruthRow, UbRow, UuRow,
+};
 use super::validate::*;
 
 /// Reads the dataset in directory `dir`: `dataset.toml`, `site.csv` or
@@ -38,7 +41,7 @@ use super::validate::*;
 /// and nothing is returned half-loaded.
 pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
     let meta_text = read_text(dir, DATASET_TOML, true)?.unwrap_or_default();
-    let meta = parse_meta(&meta_text)?;
+    let (meta, fault_station_locs) = parse_meta(&meta_text)?;
 
     let site_text = read_text(dir, SITE_CSV, false)?;
     let geo_text = read_text(dir, SITE_GEODETIC_CSV, false)?;
@@ -59,6 +62,10 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
         }
     };
     let stations = StationIds::of(&site);
+    check_fault_stations(&meta, &stations, &|key| match key {
+        MetaKey::FaultStation(i) if i < fault_station_locs.len() => fault_station_locs[i].clone(),
+        other => Location::named(DATASET_TOML, &other.name()),
+    })?;
     let uavs = meta.uavs;
     let mut clock = Clock::default();
 
@@ -498,6 +505,109 @@ struct RawMeta {
     frame: String,
     #[serde(default)]
     period: Vec<toml::Spanned<RawPeriod>>,
+    #[serde(default)]
+    fault: Vec<toml::Spanned<RawFault>>,
+}
+
+type Sp<T> = Option<toml::Spanned<T>>;
+
+/// One `[[fault]]` as written; [`fault_of`] checks which keys its kind needs.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFault {
+    rows: toml::Spanned<String>,
+    uav: toml::Spanned<i64>,
+    #[serde(default)]
+    station: Sp<i64>,
+    #[serde(default)]
+    peer: Sp<i64>,
+    epochs: toml::Spanned<Vec<[i64; 2]>>,
+    kind: toml::Spanned<String>,
+    #[serde(default)]
+    status: Sp<String>,
+    #[serde(default)]
+    bias_max_m: Sp<f64>,
+    #[serde(default)]
+    sigma_m: Sp<f64>,
+    #[serde(default)]
+    outlier_prob: Sp<f64>,
+    #[serde(default)]
+    outlier_m: Sp<f64>,
+    #[serde(default)]
+    offset_m: Sp<f64>,
+    #[serde(default)]
+    bias_min_m: Sp<f64>,
+    #[serde(default)]
+    periods_epochs: Sp<Vec<i64>>,
+    #[serde(default)]
+    spike_prob: Sp<f64>,
+    #[serde(default)]
+    spike_m: Sp<f64>,
+    #[serde(default)]
+    prob: Sp<f64>,
+    #[serde(default)]
+    error_m: Sp<f64>,
+    #[serde(default)]
+    burst_epochs: Sp<i64>,
+}
+
+/// The kind parameters of `dataset.toml`, per kind.
+const KIND_KEYS: [(&str, &[&str]); 5] = [
+    (
+        "composite",
+        &["bias_max_m", "sigma_m", "outlier_prob", "outlier_m"],
+    ),
+    ("step", &["offset_m"]),
+    (
+        "nlos",
+        &[
+            "bias_min_m",
+            "bias_max_m",
+            "periods_epochs",
+            "spike_prob",
+            "spike_m",
+        ],
+    ),
+    ("flaky", &["prob", "error_m", "burst_epochs"]),
+    ("recorded", &[]),
+];
+
+/// Every kind parameter key.
+const PARAM_KEYS: [&str; 12] = [
+    "bias_max_m",
+    "sigma_m",
+    "outlier_prob",
+    "outlier_m",
+    "offset_m",
+    "bias_min_m",
+    "periods_epochs",
+    "spike_prob",
+    "spike_m",
+    "prob",
+    "error_m",
+    "burst_epochs",
+];
+
+impl RawFault {
+    /// The span of kind parameter `key`, when given.
+    fn param_span(&self, key: &str) -> Option<std::ops::Range<usize>> {
+        let f = |x: &Sp<f64>| x.as_ref().map(toml::Spanned::span);
+        match key {
+            "bias_max_m" => f(&self.bias_max_m),
+            "sigma_m" => f(&self.sigma_m),
+            "outlier_prob" => f(&self.outlier_prob),
+            "outlier_m" => f(&self.outlier_m),
+            "offset_m" => f(&self.offset_m),
+            "bias_min_m" => f(&self.bias_min_m),
+            "periods_epochs" => self.periods_epochs.as_ref().map(toml::Spanned::span),
+            "spike_prob" => f(&self.spike_prob),
+            "spike_m" => f(&self.spike_m),
+            "prob" => f(&self.prob),
+            "error_m" => f(&self.error_m),
+            "burst_epochs" => self.burst_epochs.as_ref().map(toml::Spanned::span),
+            _ => None,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -540,16 +650,195 @@ fn toml_error(text: &str, e: &toml::de::Error) -> DatasetError {
     }
 }
 
-fn parse_meta(text: &str) -> Result<Meta, DatasetError> {
+/// A non-negative id (UAV, station, peer) of `[[fault]]` number `i`.
+fn fault_id(text: &str, v: &toml::Spanned<i64>, name: &str) -> Result<usize, DatasetError> {
+    usize::try_from(*v.get_ref()).map_err(|_| {
+        value_error(
+            toml_loc(text, Some(v.span()), Some(name)),
+            "a non-negative integer id",
+            v.get_ref(),
+        )
+    })
+}
+
+/// `[[fault]]` number `i`: its rows, target, windows, kind and parameters
+/// (value ranges are [`check_meta`]'s).
+fn fault_of(text: &str, i: usize, sp: &toml::Spanned<RawFault>) -> Result<Fault, DatasetError> {
+    let raw = sp.get_ref();
+    let key = |k: &str| format!("fault[{i}].{k}");
+    let at = |span: std::ops::Range<usize>, k: &str| toml_loc(text, Some(span), Some(&key(k)));
+    let uav = fault_id(text, &raw.uav, &key("uav"))?;
+    let target = match raw.rows.get_ref().as_str() {
+        "ub" => {
+            if let Some(p) = &raw.peer {
+                return Err(invalid(
+                    at(p.span(), "peer"),
+                    "a U-B fault (rows = \"ub\") names a station, not a peer",
+                ));
+            }
+            let Some(st) = &raw.station else {
+                return Err(invalid(
+                    at(raw.rows.span(), "station"),
+                    "missing key: a U-B fault (rows = \"ub\") needs station = <id>",
+                ));
+            };
+            FaultTarget::Ub {
+                uav,
+                station: fault_id(text, st, &key("station"))?,
+            }
+        }
+        "uu" => {
+            if let Some(st) = &raw.station {
+                return Err(invalid(
+                    at(st.span(), "station"),
+                    "a U-U fault (rows = \"uu\") names a peer (or none: every peer), not a station",
+                ));
+            }
+            let peer = match &raw.peer {
+                None => None,
+                Some(p) => Some(fault_id(text, p, &key("peer"))?),
+            };
+            FaultTarget::Uu { uav, peer }
+        }
+        other => {
+            return Err(value_error(
+                at(raw.rows.span(), "rows"),
+                "rows = \"ub\" or \"uu\"",
+                other,
+            ));
+        }
+    };
+    let mut epochs = Vec::with_capacity(raw.epochs.get_ref().len());
+    for w in raw.epochs.get_ref() {
+        match (u32::try_from(w[0]), u32::try_from(w[1])) {
+            (Ok(a), Ok(b)) => epochs.push([a, b]),
+            _ => {
+                return Err(value_error(
+                    at(raw.epochs.span(), "epochs"),
+                    "epoch windows [start, end] of non-negative integer epochs",
+                    format!("[{}, {}]", w[0], w[1]),
+                ));
+            }
+        }
+    }
+    let kind_name = raw.kind.get_ref().as_str();
+    let Some((_, needed)) = KIND_KEYS.iter().find(|(k, _)| *k == kind_name) else {
+        return Err(value_error(
+            at(raw.kind.span(), "kind"),
+            "kind = \"composite\", \"step\", \"nlos\", \"flaky\" or \"recorded\"",
+            kind_name,
+        ));
+    };
+    for k in PARAM_KEYS {
+        let given = raw.param_span(k);
+        match (needed.contains(&k), given) {
+            (false, Some(span)) => {
+                return Err(invalid(
+                    at(span, k),
+                    format!(
+                        "unexpected key {k} for kind = \"{kind_name}\" (expected {})",
+                        if needed.is_empty() {
+                            "no parameters".to_owned()
+                        } else {
+                            needed.join(", ")
+                        }
+                    ),
+                ));
+            }
+            (true, None) => {
+                return Err(invalid(
+                    at(raw.kind.span(), k),
+                    format!(
+                        "missing key {k}: kind = \"{kind_name}\" needs {}",
+                        needed.join(", ")
+                    ),
+                ));
+            }
+            _ => {}
+        }
+    }
+    // Every needed key is present from here on.
+    let num = |x: &Sp<f64>| x.as_ref().map_or(f64::NAN, |v| *v.get_ref());
+    let count = |x: &toml::Spanned<i64>, k: &str, what: &str| {
+        u32::try_from(*x.get_ref()).map_err(|_| value_error(at(x.span(), k), what, x.get_ref()))
+    };
+    let kind = match kind_name {
+        "composite" => FaultKind::Composite(CompositeFault {
+            bias_max_m: num(&raw.bias_max_m),
+            sigma_m: num(&raw.sigma_m),
+            outlier_prob: num(&raw.outlier_prob),
+            outlier_m: num(&raw.outlier_m),
+        }),
+        "step" => FaultKind::Step {
+            offset_m: num(&raw.offset_m),
+        },
+        "nlos" => {
+            let mut periods_epochs = Vec::new();
+            if let Some(ps) = &raw.periods_epochs {
+                for p in ps.get_ref() {
+                    periods_epochs.push(u32::try_from(*p).map_err(|_| {
+                        value_error(
+                            at(ps.span(), "periods_epochs"),
+                            "1 to 8 periods of at least 1 epoch",
+                            p,
+                        )
+                    })?);
+                }
+            }
+            FaultKind::Nlos(NlosFault {
+                bias_min_m: num(&raw.bias_min_m),
+                bias_max_m: num(&raw.bias_max_m),
+                periods_epochs,
+                spike_prob: num(&raw.spike_prob),
+                spike_m: num(&raw.spike_m),
+            })
+        }
+        "flaky" => FaultKind::Flaky(FlakyFault {
+            prob: num(&raw.prob),
+            error_m: num(&raw.error_m),
+            burst_epochs: match &raw.burst_epochs {
+                Some(b) => count(b, "burst_epochs", "a block length of at least 1 epoch")?,
+                None => 0,
+            },
+        }),
+        _ => FaultKind::Recorded,
+    };
+    let status = match raw
+        .status
+        .as_ref()
+        .map(|s| (s.get_ref().as_str(), s.span()))
+    {
+        None | Some(("injected", _)) => FaultStatus::Injected,
+        Some(("absent", _)) => FaultStatus::Absent,
+        Some(("dropped", _)) => FaultStatus::Dropped,
+        Some((other, span)) => {
+            return Err(value_error(
+                at(span, "status"),
+                "status = \"injected\", \"absent\" or \"dropped\"",
+                other,
+            ));
+        }
+    };
+    Ok(Fault {
+        target,
+        epochs,
+        kind,
+        status,
+    })
+}
+
+/// `dataset.toml`, and the location of each fault's `station` key (checked
+/// against the site once it is read).
+fn parse_meta(text: &str) -> Result<(Meta, Vec<Location>), DatasetError> {
     let version: VersionOnly = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
     match version.format_version {
         None => {
             return Err(DatasetError::Toml {
                 loc: toml_loc(text, None, Some("format_version")).into(),
-                message: "missing key: expected format_version = 1".into(),
+                message: "missing key: expected format_version = 1 or 2".into(),
             });
         }
-        Some(v) if !matches!(v.get_ref(), toml::Value::Integer(1)) => {
+        Some(v) if !matches!(v.get_ref(), toml::Value::Integer(1 | 2)) => {
             return Err(DatasetError::FormatVersion {
                 loc: toml_loc(text, Some(v.span()), Some("format_version")).into(),
                 found: v.get_ref().to_string(),
@@ -604,15 +893,21 @@ fn parse_meta(text: &str) -> Result<Meta, DatasetError> {
             epochs,
         });
     }
+    let faults = raw
+        .fault
+        .iter()
+        .enumerate()
+        .map(|(i, f)| fault_of(text, i, f))
+        .collect::<Result<Vec<Fault>, DatasetError>>()?;
     let meta = Meta {
-        format_version: 1,
+        format_version: u32::try_from(raw.format_version).unwrap_or(0),
         name: raw.name,
         rate_hz: *raw.rate_hz.get_ref(),
         uavs,
         frame: raw.frame,
         periods,
+        faults,
     };
-    debug_assert_eq!(raw.format_version, 1);
     let locate = |key: MetaKey| {
         let span = match key {
             MetaKey::FormatVersion => None,
@@ -624,9 +919,24 @@ fn parse_meta(text: &str) -> Result<Meta, DatasetError> {
                 .get(i)
                 .and_then(|p| p.get_ref().uav.as_ref().map(|u| u.span())),
             MetaKey::PeriodEpochs(i) => raw.period.get(i).map(|p| p.get_ref().epochs.span()),
+            MetaKey::Fault(i) => raw.fault.get(i).map(|f| f.span()),
+            MetaKey::FaultUav(i) => raw.fault.get(i).map(|f| f.get_ref().uav.span()),
+            MetaKey::FaultStation(i) => raw
+                .fault
+                .get(i)
+                .and_then(|f| f.get_ref().station.as_ref().map(|s| s.span())),
+            MetaKey::FaultPeer(i) => raw
+                .fault
+                .get(i)
+                .and_then(|f| f.get_ref().peer.as_ref().map(|p| p.span())),
+            MetaKey::FaultEpochs(i) => raw.fault.get(i).map(|f| f.get_ref().epochs.span()),
+            MetaKey::FaultParam(i, k) => raw.fault.get(i).and_then(|f| f.get_ref().param_span(k)),
         };
         toml_loc(text, span, Some(&key.name()))
     };
     check_meta(&meta, &locate)?;
-    Ok(meta)
+    let stations = (0..meta.faults.len())
+        .map(|i| locate(MetaKey::FaultStation(i)))
+        .collect();
+    Ok((meta, stations))
 }

@@ -613,7 +613,7 @@ fn toml_with(from: &str, to: &str) -> DatasetError {
 
 #[test]
 fn unknown_format_version() {
-    let e = toml_with("format_version = 1", "format_version = 2");
+    let e = toml_with("format_version = 1", "format_version = 3");
     assert!(matches!(e, DatasetError::FormatVersion { .. }), "{e}");
     assert_at(
         &e,
@@ -624,8 +624,16 @@ fn unknown_format_version() {
     );
     assert_eq!(
         e.to_string(),
-        "dataset.toml:1:18 (format_version): expected format_version 1, found 2"
+        "dataset.toml:1:18 (format_version): expected format_version 1 or 2, found 3"
     );
+    // Version 2 (version 1 plus [[fault]]) reads, with or without faults.
+    let ds = read_with(
+        "dataset.toml",
+        Some(&TOML.replace("format_version = 1", "format_version = 2")),
+    )
+    .expect("version 2");
+    assert_eq!(ds.meta.format_version, 2);
+    assert!(ds.meta.faults.is_empty());
     // Reported even when the rest is of another layout.
     let e = err_with("dataset.toml", "format_version = \"2.0\"\nstations = 6\n");
     assert!(matches!(e, DatasetError::FormatVersion { .. }), "{e}");
@@ -705,6 +713,366 @@ fn period_rules() {
     );
     let e = toml_with("uav = 1", "uavs = 1");
     assert!(matches!(e, DatasetError::Toml { .. }), "{e}");
+}
+
+// ---------------------------------------------------------------- [[fault]]
+
+/// The base `dataset.toml` as format version 2 with one fault of every kind
+/// (fault[0] composite, [1] step, [2] flaky, [3] nlos, [4] recorded).
+fn faults_toml() -> String {
+    TOML.replace("format_version = 1", "format_version = 2")
+        + r#"
+[[fault]]
+rows = "ub"
+uav = 1
+station = 2
+epochs = [[0, 2]]
+kind = "composite"
+bias_max_m = 2.0
+sigma_m = 8.0
+outlier_prob = 0.05
+outlier_m = 20.0
+
+[[fault]]
+rows = "uu"
+uav = 0
+epochs = [[1, 2], [2, 3]]
+kind = "step"
+offset_m = 12
+
+[[fault]]
+rows = "uu"
+uav = 1
+peer = 0
+epochs = [[0, 3]]
+kind = "flaky"
+prob = 0.1
+error_m = 25.0
+burst_epochs = 5
+status = "dropped"
+
+[[fault]]
+rows = "ub"
+uav = 0
+station = 0
+epochs = [[0, 1]]
+kind = "nlos"
+bias_min_m = 4.0
+bias_max_m = 12.0
+periods_epochs = [1000, 450, 200]
+spike_prob = 0.03
+spike_m = 25.0
+status = "absent"
+
+[[fault]]
+rows = "ub"
+uav = 0
+station = 1
+epochs = [[0, 3]]
+kind = "recorded"
+status = "injected"
+"#
+}
+
+fn expected_faults() -> Vec<Fault> {
+    vec![
+        Fault {
+            target: FaultTarget::Ub { uav: 1, station: 2 },
+            epochs: vec![[0, 2]],
+            kind: FaultKind::Composite(CompositeFault::default()),
+            status: FaultStatus::Injected,
+        },
+        Fault {
+            target: FaultTarget::Uu { uav: 0, peer: None },
+            epochs: vec![[1, 2], [2, 3]],
+            kind: FaultKind::Step { offset_m: 12.0 },
+            status: FaultStatus::Injected,
+        },
+        Fault {
+            target: FaultTarget::Uu {
+                uav: 1,
+                peer: Some(0),
+            },
+            epochs: vec![[0, 3]],
+            kind: FaultKind::Flaky(FlakyFault {
+                prob: 0.1,
+                error_m: 25.0,
+                burst_epochs: 5,
+            }),
+            status: FaultStatus::Dropped,
+        },
+        Fault {
+            target: FaultTarget::Ub { uav: 0, station: 0 },
+            epochs: vec![[0, 1]],
+            kind: FaultKind::Nlos(NlosFault {
+                bias_min_m: 4.0,
+                bias_max_m: 12.0,
+                periods_epochs: vec![1000, 450, 200],
+                spike_prob: 0.03,
+                spike_m: 25.0,
+            }),
+            status: FaultStatus::Absent,
+        },
+        Fault {
+            target: FaultTarget::Ub { uav: 0, station: 1 },
+            epochs: vec![[0, 3]],
+            kind: FaultKind::Recorded,
+            status: FaultStatus::Injected,
+        },
+    ]
+}
+
+#[test]
+fn fault_entries_read_and_round_trip() {
+    let text = faults_toml();
+    let ds = read_with("dataset.toml", Some(&text)).expect("faults");
+    assert_eq!(ds.meta.format_version, 2);
+    assert_eq!(ds.meta.faults, expected_faults());
+    assert_eq!(ds.meta.periods.len(), 2);
+    // Written back: the same dataset, the documented keys, bytes stable.
+    let s = Scratch::new();
+    write_dataset(&ds, &s.0).expect("write");
+    let written = std::fs::read_to_string(s.0.join("dataset.toml")).expect("toml");
+    assert!(written.starts_with("format_version = 2\n"), "{written}");
+    assert!(
+        written.contains(
+            "[[fault]]\nrows = \"uu\"\nuav = 0\nepochs = [[1, 2], [2, 3]]\nkind = \"step\"\noffset_m = 12.0\nstatus = \"injected\"\n"
+        ),
+        "{written}"
+    );
+    assert!(
+        written.contains("periods_epochs = [1000, 450, 200]\nspike_prob = 0.03\n"),
+        "{written}"
+    );
+    let back = read_dataset(&s.0).expect("read back");
+    assert_eq!(back, ds);
+    let s2 = Scratch::new();
+    write_dataset(&back, &s2.0).expect("write again");
+    assert_eq!(
+        std::fs::read(s2.0.join("dataset.toml")).unwrap(),
+        written.into_bytes()
+    );
+}
+
+/// 1-based line of the `n`th (0-based) occurrence of `needle` in `text`.
+fn line_of(text: &str, needle: &str, n: usize) -> usize {
+    let at = text
+        .match_indices(needle)
+        .nth(n)
+        .unwrap_or_else(|| panic!("{needle:?} #{n} not in the text"))
+        .0;
+    text[..at].matches('\n').count() + 1
+}
+
+/// The error of `faults_toml()` with the `n`th `from` replaced by `to`, and
+/// the line of that replacement.
+fn fault_err(from: &str, n: usize, to: &str) -> (DatasetError, usize) {
+    let text = faults_toml();
+    let (at, _) = text
+        .match_indices(from)
+        .nth(n)
+        .unwrap_or_else(|| panic!("{from:?} #{n}"));
+    let new = format!("{}{to}{}", &text[..at], &text[at + from.len()..]);
+    let line = new[..at].matches('\n').count() + 1;
+    (err_with("dataset.toml", &new), line)
+}
+
+#[track_caller]
+fn assert_fault_at(e: &DatasetError, line: usize, name: &str) {
+    let loc = e.location().unwrap_or_else(|| panic!("no location in {e}"));
+    assert_eq!(
+        (loc.file.as_str(), loc.line, loc.name.as_deref()),
+        ("dataset.toml", Some(line), Some(name)),
+        "{e}"
+    );
+}
+
+#[test]
+fn bad_fault_entries_are_located() {
+    // Values of the entry's own keys.
+    let (e, l) = fault_err("rows = \"ub\"", 0, "rows = \"xy\"");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[0].rows");
+    let (e, l) = fault_err("uav = 1\nstation = 2", 0, "uav = 5\nstation = 2");
+    assert!(matches!(e, DatasetError::UnknownUav { id: 5, .. }), "{e}");
+    assert_fault_at(&e, l, "fault[0].uav");
+    let (e, l) = fault_err("uav = 1\nstation = 2", 0, "uav = -1\nstation = 2");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[0].uav");
+    // The station must be in the site (checked once site.csv is read).
+    let (e, l) = fault_err("station = 2", 0, "station = 7");
+    assert!(
+        matches!(e, DatasetError::UnknownStation { id: 7, .. }),
+        "{e}"
+    );
+    assert_fault_at(&e, l, "fault[0].station");
+    let (e, l) = fault_err("station = 2", 0, "peer = 0");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[0].peer");
+    let (e, _) = fault_err("station = 2\n", 0, "");
+    assert!(e.to_string().contains("needs station"), "{e}");
+    let (e, l) = fault_err("peer = 0", 0, "peer = 1");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[2].peer");
+    let (e, l) = fault_err("peer = 0", 0, "station = 1");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[2].station");
+    // Windows: non-empty, ascending, not overlapping.
+    for bad in ["[[1, 3], [2, 3]]", "[[2, 2]]", "[]", "[[-1, 2]]"] {
+        let (e, l) = fault_err("[[1, 2], [2, 3]]", 0, bad);
+        assert!(matches!(e, DatasetError::Value { .. }), "{bad}: {e}");
+        assert_fault_at(&e, l, "fault[1].epochs");
+    }
+    // Kind and parameters.
+    let (e, l) = fault_err("kind = \"composite\"", 0, "kind = \"ramp\"");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[0].kind");
+    let (e, _) = fault_err("sigma_m = 8.0\n", 0, "");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert!(e.to_string().contains("missing key sigma_m"), "{e}");
+    assert_fault_at(
+        &e,
+        line_of(&faults_toml(), "kind = \"composite\"", 0),
+        "fault[0].sigma_m",
+    );
+    let (e, l) = fault_err("offset_m = 12", 0, "offset_m = 12\nsigma_m = 1");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert!(e.to_string().contains("unexpected key sigma_m"), "{e}");
+    assert_fault_at(&e, l + 1, "fault[1].sigma_m");
+    let (e, l) = fault_err(
+        "kind = \"recorded\"",
+        0,
+        "kind = \"recorded\"\noffset_m = 1",
+    );
+    assert!(e.to_string().contains("no parameters"), "{e}");
+    assert_fault_at(&e, l + 1, "fault[4].offset_m");
+    let (e, l) = fault_err("prob = 0.1", 0, "prob = 1.5");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[2].prob");
+    let (e, l) = fault_err("burst_epochs = 5", 0, "burst_epochs = 0");
+    assert_fault_at(&e, l, "fault[2].burst_epochs");
+    let (e, l) = fault_err("sigma_m = 8.0", 0, "sigma_m = -8.0");
+    assert_fault_at(&e, l, "fault[0].sigma_m");
+    let (e, l) = fault_err("bias_max_m = 12.0", 0, "bias_max_m = 3.0");
+    assert_fault_at(&e, l, "fault[3].bias_max_m");
+    let (e, l) = fault_err(
+        "periods_epochs = [1000, 450, 200]",
+        0,
+        "periods_epochs = [1000, 0]",
+    );
+    assert_fault_at(&e, l, "fault[3].periods_epochs");
+    let (e, l) = fault_err("status = \"dropped\"", 0, "status = \"gone\"");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_fault_at(&e, l, "fault[2].status");
+    // Unknown keys are TOML errors with their line.
+    let (e, l) = fault_err("offset_m = 12", 0, "offset_m = 12\nramp = 1");
+    assert!(matches!(e, DatasetError::Toml { .. }), "{e}");
+    assert_eq!(e.location().and_then(|x| x.line), Some(l + 1), "{e}");
+    // Faults need format version 2.
+    let (e, _) = fault_err("format_version = 2", 0, "format_version = 1");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert!(e.to_string().contains("format_version = 2"), "{e}");
+    assert_eq!(
+        e.location().and_then(|x| x.name.as_deref()),
+        Some("fault[0]"),
+        "{e}"
+    );
+    assert!(e.location().and_then(|x| x.line).is_some(), "{e}");
+}
+
+#[test]
+fn in_memory_fault_rules() {
+    let mut ds = read_with("dataset.toml", Some(&faults_toml())).expect("faults");
+    assert!(ds.validate().is_ok());
+    let base = ds.clone();
+    ds.meta.format_version = 1;
+    let e = ds.validate().expect_err("version");
+    assert_at(&e, "dataset.toml", None, None, Some("fault[0]"));
+    let mut ds = base.clone();
+    ds.meta.faults[4].target = FaultTarget::Ub { uav: 0, station: 9 };
+    let e = ds.validate().expect_err("station");
+    assert!(
+        matches!(e, DatasetError::UnknownStation { id: 9, .. }),
+        "{e}"
+    );
+    assert_at(&e, "dataset.toml", None, None, Some("fault[4].station"));
+    let mut ds = base;
+    ds.meta.faults[1].epochs = vec![[3, 4], [1, 2]];
+    assert_at(
+        &ds.validate().expect_err("windows"),
+        "dataset.toml",
+        None,
+        None,
+        Some("fault[1].epochs"),
+    );
+}
+
+/// Random valid faults for a dataset of `uavs` UAVs and stations `ids`.
+fn random_faults(rng: &mut impl Rng, uavs: usize, ids: &[usize]) -> Vec<Fault> {
+    (0..rng.random_range(1..4))
+        .map(|_| {
+            let uav = rng.random_range(0..uavs);
+            let target = if uavs > 1 && rng.random_bool(0.5) {
+                let peer = (uav + rng.random_range(1..uavs)) % uavs;
+                FaultTarget::Uu {
+                    uav,
+                    peer: rng.random_bool(0.5).then_some(peer),
+                }
+            } else {
+                FaultTarget::Ub {
+                    uav,
+                    station: ids[rng.random_range(0..ids.len())],
+                }
+            };
+            let mut epochs = Vec::new();
+            let mut at = rng.random_range(0..1000u32);
+            for _ in 0..rng.random_range(1..4) {
+                let end = at + rng.random_range(1..500);
+                epochs.push([at, end]);
+                at = end + rng.random_range(0..100);
+            }
+            let kind = match rng.random_range(0..5) {
+                0 => FaultKind::Composite(CompositeFault {
+                    bias_max_m: any_finite(rng),
+                    sigma_m: any_finite(rng).abs(),
+                    outlier_prob: rng.random_range(0.0..=1.0),
+                    outlier_m: any_finite(rng),
+                }),
+                1 => FaultKind::Step {
+                    offset_m: any_finite(rng),
+                },
+                2 => {
+                    let lo = any_finite(rng).abs();
+                    FaultKind::Nlos(NlosFault {
+                        bias_min_m: lo,
+                        bias_max_m: lo.max(any_finite(rng).abs()),
+                        periods_epochs: (0..rng.random_range(1..=8))
+                            .map(|_| rng.random_range(1..=u32::MAX))
+                            .collect(),
+                        spike_prob: rng.random_range(0.0..=1.0),
+                        spike_m: any_finite(rng),
+                    })
+                }
+                3 => FaultKind::Flaky(FlakyFault {
+                    prob: rng.random_range(0.0..=1.0),
+                    error_m: any_finite(rng),
+                    burst_epochs: rng.random_range(1..=u32::MAX),
+                }),
+                _ => FaultKind::Recorded,
+            };
+            let status = [
+                FaultStatus::Injected,
+                FaultStatus::Absent,
+                FaultStatus::Dropped,
+            ][rng.random_range(0..3)];
+            Fault {
+                target,
+                epochs,
+                kind,
+                status,
+            }
+        })
+        .collect()
 }
 
 // ---------------------------------------------------------------- files
@@ -1032,14 +1400,20 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
                 .collect(),
         })
         .collect();
+    let faults = if flags & 8 != 0 {
+        random_faults(&mut rng, uavs, &ids)
+    } else {
+        Vec::new()
+    };
     Dataset {
         meta: Meta {
-            format_version: 1,
+            format_version: if faults.is_empty() { 1 } else { 2 },
             name: any_text(&mut rng),
             rate_hz: positive(&mut rng),
             uavs,
             frame: any_text(&mut rng),
             periods,
+            faults,
         },
         site: Site {
             stations,
@@ -1087,7 +1461,7 @@ proptest! {
         uavs in 1usize..=4,
         stations in 2usize..=8,
         epochs in 0usize..8,
-        flags in 0u8..8,
+        flags in 0u8..16,
     ) {
         let ds = random_dataset(seed, uavs, stations, epochs, flags);
         prop_assert!(ds.validate().is_ok(), "{:?}", ds.validate());

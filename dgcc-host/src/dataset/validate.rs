@@ -10,7 +10,10 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use super::error::{DatasetError, Location};
-use super::model::{Dataset, Kinematic, Meta, Site, TruthRow, UbRow, UuRow};
+use super::model::{
+    Dataset, FAULTS_FORMAT_VERSION, FORMAT_VERSIONS, Fault, FaultKind, FaultTarget, Kinematic,
+    Meta, Site, TruthRow, UbRow, UuRow,
+};
 
 /// Most UAVs a dataset may declare (a guard against absurd allocations; the
 /// filter's state has `6 * uavs` entries).
@@ -326,6 +329,14 @@ pub(super) enum MetaKey {
     Period(usize),
     PeriodUav(usize),
     PeriodEpochs(usize),
+    /// `[[fault]]` number `i` (0-based), as a whole.
+    Fault(usize),
+    FaultUav(usize),
+    FaultStation(usize),
+    FaultPeer(usize),
+    FaultEpochs(usize),
+    /// A kind parameter of fault `i`, by its key name (e.g. `sigma_m`).
+    FaultParam(usize, &'static str),
 }
 
 impl MetaKey {
@@ -337,6 +348,12 @@ impl MetaKey {
             MetaKey::Period(i) => format!("period[{i}]"),
             MetaKey::PeriodUav(i) => format!("period[{i}].uav"),
             MetaKey::PeriodEpochs(i) => format!("period[{i}].epochs"),
+            MetaKey::Fault(i) => format!("fault[{i}]"),
+            MetaKey::FaultUav(i) => format!("fault[{i}].uav"),
+            MetaKey::FaultStation(i) => format!("fault[{i}].station"),
+            MetaKey::FaultPeer(i) => format!("fault[{i}].peer"),
+            MetaKey::FaultEpochs(i) => format!("fault[{i}].epochs"),
+            MetaKey::FaultParam(i, key) => format!("fault[{i}].{key}"),
         }
     }
 }
@@ -346,7 +363,7 @@ pub(super) fn check_meta(
     meta: &Meta,
     locate: &dyn Fn(MetaKey) -> Location,
 ) -> Result<(), DatasetError> {
-    if meta.format_version != 1 {
+    if !FORMAT_VERSIONS.contains(&meta.format_version) {
         return Err(DatasetError::FormatVersion {
             loc: locate(MetaKey::FormatVersion).into(),
             found: meta.format_version.to_string(),
@@ -395,6 +412,171 @@ pub(super) fn check_meta(
                     p.uav.map_or("all UAVs".to_owned(), |u| format!("uav {u}")),
                 ),
             ));
+        }
+    }
+    if !meta.faults.is_empty() && meta.format_version < FAULTS_FORMAT_VERSION {
+        return Err(invalid(
+            locate(MetaKey::Fault(0)),
+            format!(
+                "[[fault]] entries need format_version = {FAULTS_FORMAT_VERSION}, found format_version = {}",
+                meta.format_version
+            ),
+        ));
+    }
+    for (i, f) in meta.faults.iter().enumerate() {
+        check_fault(f, i, meta.uavs, locate)?;
+    }
+    Ok(())
+}
+
+/// The rules of one `[[fault]]` (except that its station is in the site:
+/// [`check_fault_stations`]).
+fn check_fault(
+    f: &Fault,
+    i: usize,
+    uavs: usize,
+    locate: &dyn Fn(MetaKey) -> Location,
+) -> Result<(), DatasetError> {
+    let uav = f.target.uav();
+    if uav >= uavs {
+        return Err(DatasetError::UnknownUav {
+            loc: locate(MetaKey::FaultUav(i)).into(),
+            id: uav,
+            uavs,
+        });
+    }
+    if let FaultTarget::Uu {
+        peer: Some(peer), ..
+    } = f.target
+    {
+        if peer >= uavs {
+            return Err(DatasetError::UnknownUav {
+                loc: locate(MetaKey::FaultPeer(i)).into(),
+                id: peer,
+                uavs,
+            });
+        }
+        if peer == uav {
+            return Err(value_error(
+                locate(MetaKey::FaultPeer(i)),
+                &format!("a peer other than the fault's uav {uav}"),
+                peer,
+            ));
+        }
+    }
+    let windows_ok = !f.epochs.is_empty()
+        && f.epochs.iter().all(|w| w[0] < w[1])
+        && f.epochs.windows(2).all(|p| p[0][1] <= p[1][0]);
+    if !windows_ok {
+        let shown: Vec<String> = f
+            .epochs
+            .iter()
+            .map(|w| format!("[{}, {}]", w[0], w[1]))
+            .collect();
+        return Err(value_error(
+            locate(MetaKey::FaultEpochs(i)),
+            "one or more non-empty half-open windows [start, end), ascending and not overlapping",
+            format!("[{}]", shown.join(", ")),
+        ));
+    }
+    let param = |key: &'static str, ok: bool, expected: &str, v: f64| {
+        if ok {
+            Ok(())
+        } else {
+            Err(value_error(
+                locate(MetaKey::FaultParam(i, key)),
+                expected,
+                v,
+            ))
+        }
+    };
+    let finite = "a finite number (metres)";
+    let prob = "a probability in [0, 1]";
+    match &f.kind {
+        FaultKind::Composite(c) => {
+            param("bias_max_m", c.bias_max_m.is_finite(), finite, c.bias_max_m)?;
+            param(
+                "sigma_m",
+                c.sigma_m.is_finite() && c.sigma_m >= 0.0,
+                "a finite standard deviation >= 0 (metres)",
+                c.sigma_m,
+            )?;
+            param(
+                "outlier_prob",
+                (0.0..=1.0).contains(&c.outlier_prob),
+                prob,
+                c.outlier_prob,
+            )?;
+            param("outlier_m", c.outlier_m.is_finite(), finite, c.outlier_m)?;
+        }
+        FaultKind::Step { offset_m } => param("offset_m", offset_m.is_finite(), finite, *offset_m)?,
+        FaultKind::Nlos(n) => {
+            param(
+                "bias_min_m",
+                n.bias_min_m.is_finite() && n.bias_min_m >= 0.0,
+                "a finite bias >= 0 (metres)",
+                n.bias_min_m,
+            )?;
+            param(
+                "bias_max_m",
+                n.bias_max_m.is_finite() && n.bias_max_m >= n.bias_min_m,
+                "a finite bias >= bias_min_m (metres)",
+                n.bias_max_m,
+            )?;
+            if n.periods_epochs.is_empty()
+                || n.periods_epochs.len() > 8
+                || n.periods_epochs.contains(&0)
+            {
+                return Err(value_error(
+                    locate(MetaKey::FaultParam(i, "periods_epochs")),
+                    "1 to 8 periods of at least 1 epoch",
+                    format!("{:?}", n.periods_epochs),
+                ));
+            }
+            param(
+                "spike_prob",
+                (0.0..=1.0).contains(&n.spike_prob),
+                prob,
+                n.spike_prob,
+            )?;
+            param("spike_m", n.spike_m.is_finite(), finite, n.spike_m)?;
+        }
+        FaultKind::Flaky(fl) => {
+            param("prob", (0.0..=1.0).contains(&fl.prob), prob, fl.prob)?;
+            param("error_m", fl.error_m.is_finite(), finite, fl.error_m)?;
+            param(
+                "burst_epochs",
+                fl.burst_epochs >= 1,
+                "a block length of at least 1 epoch",
+                f64::from(fl.burst_epochs),
+            )?;
+        }
+        FaultKind::Recorded => {}
+    }
+    Ok(())
+}
+
+/// Every U-B fault names a station of the site.
+pub(super) fn check_fault_stations(
+    meta: &Meta,
+    stations: &StationIds,
+    locate: &dyn Fn(MetaKey) -> Location,
+) -> Result<(), DatasetError> {
+    for (i, f) in meta.faults.iter().enumerate() {
+        if let FaultTarget::Ub { station, .. } = f.target
+            && !stations.0.contains(&station)
+        {
+            let known = stations
+                .0
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join(", ");
+            return Err(DatasetError::UnknownStation {
+                loc: locate(MetaKey::FaultStation(i)).into(),
+                id: station,
+                known,
+            });
         }
     }
     Ok(())
@@ -478,12 +660,12 @@ impl Dataset {
     /// those [`write_dataset`](super::write_dataset) would write: row `i` of
     /// `ub` is `ub.csv` line `i + 2`, columns in the documented order.
     pub fn validate(&self) -> Result<(), DatasetError> {
-        check_meta(&self.meta, &|key| {
-            Location::named(DATASET_TOML, &key.name())
-        })?;
+        let locate = |key: MetaKey| Location::named(DATASET_TOML, &key.name());
+        check_meta(&self.meta, &locate)?;
         check_site(&self.site)?;
         let uavs = self.meta.uavs;
         let stations = StationIds::of(&self.site);
+        check_fault_stations(&self.meta, &stations, &locate)?;
         let mut clock = Clock::default();
 
         let mut links = Links::new(KeyKind::Station);

@@ -4,7 +4,9 @@
 //! reads back to the same `f64` (never an exponent; `3` for 3.0), so
 //! write-then-read gives back the same values bit for bit. Columns are in the
 //! documented order. `dataset.toml` holds `format_version`, `name`, `rate_hz`,
-//! `uavs`, `frame` and one `[[period]]` table per period.
+//! `uavs`, `frame`, one `[[period]]` table per period and one `[[fault]]`
+//! table per declared fault (keys in the order of FORMATS.md; `peer` is
+//! omitted for a U-U fault on every peer, `status` is always written).
 
 use std::fmt::Write as _;
 use std::fs;
@@ -12,7 +14,7 @@ use std::path::Path;
 
 use super::error::DatasetError;
 use super::geodetic::enu_to_geodetic;
-use super::model::{Dataset, Kinematic, Meta, Site};
+use super::model::{Dataset, FaultKind, FaultTarget, Kinematic, Meta, Site};
 use super::validate::*;
 
 /// Writes `ds` into directory `dir` (created if needed), after
@@ -157,6 +159,55 @@ fn meta_toml(meta: &Meta) -> String {
             .map(|w| format!("[{}, {}]", w[0], w[1]))
             .collect();
         let _ = writeln!(t, "epochs = [{}]", windows.join(", "));
+    }
+    for f in &meta.faults {
+        let _ = writeln!(t, "\n[[fault]]");
+        match f.target {
+            FaultTarget::Ub { uav, station } => {
+                let _ = writeln!(t, "rows = \"ub\"\nuav = {uav}\nstation = {station}");
+            }
+            FaultTarget::Uu { uav, peer } => {
+                let _ = writeln!(t, "rows = \"uu\"\nuav = {uav}");
+                if let Some(peer) = peer {
+                    let _ = writeln!(t, "peer = {peer}");
+                }
+            }
+        }
+        let windows: Vec<String> = f
+            .epochs
+            .iter()
+            .map(|w| format!("[{}, {}]", w[0], w[1]))
+            .collect();
+        let _ = writeln!(t, "epochs = [{}]", windows.join(", "));
+        let _ = writeln!(t, "kind = \"{}\"", f.kind.name());
+        let num = |t: &mut String, key: &str, v: f64| {
+            let _ = writeln!(t, "{key} = {}", toml_value(v.into()));
+        };
+        match &f.kind {
+            FaultKind::Composite(c) => {
+                num(&mut t, "bias_max_m", c.bias_max_m);
+                num(&mut t, "sigma_m", c.sigma_m);
+                num(&mut t, "outlier_prob", c.outlier_prob);
+                num(&mut t, "outlier_m", c.outlier_m);
+            }
+            FaultKind::Step { offset_m } => num(&mut t, "offset_m", *offset_m),
+            FaultKind::Nlos(n) => {
+                num(&mut t, "bias_min_m", n.bias_min_m);
+                num(&mut t, "bias_max_m", n.bias_max_m);
+                let periods: Vec<String> =
+                    n.periods_epochs.iter().map(ToString::to_string).collect();
+                let _ = writeln!(t, "periods_epochs = [{}]", periods.join(", "));
+                num(&mut t, "spike_prob", n.spike_prob);
+                num(&mut t, "spike_m", n.spike_m);
+            }
+            FaultKind::Flaky(fl) => {
+                num(&mut t, "prob", fl.prob);
+                num(&mut t, "error_m", fl.error_m);
+                let _ = writeln!(t, "burst_epochs = {}", fl.burst_epochs);
+            }
+            FaultKind::Recorded => {}
+        }
+        let _ = writeln!(t, "status = \"{}\"", f.status.name());
     }
     t
 }

@@ -1,13 +1,14 @@
 //! Simulation of the paper's evaluation protocol (spec §9): the six-station
 //! site ([`site`]), the three fixed-wing routes ([`trajectory`]), the range
 //! observations of the scenarios with fault injection and Monte Carlo noise
-//! ([`observe`]), and the semi-physical replay with its Monte Carlo redraw of
-//! the U-U rows ([`replay`]).
+//! ([`observe`], the faults' errors in [`fault`]), and the semi-physical
+//! replay with its Monte Carlo redraw of the U-U rows ([`replay`]).
 //!
 //! Every random draw is addressed by `(seed, run, stream, epoch, uav, link)`
 //! ([`rng`]), so a run is reproducible, independent of thread count, and run
 //! `k` of two scenarios shares the noise of the rows they have in common.
 
+pub mod fault;
 pub mod observe;
 pub mod replay;
 pub mod rng;
@@ -27,7 +28,9 @@ pub enum SimError {
     #[error("bad simulator parameter: {0}")]
     BadParameter(String),
     /// An unknown scenario name.
-    #[error("unknown scenario {0:?} (expected exp1, exp2, exp3, exp4 or exp1-faults)")]
+    #[error(
+        "unknown scenario {0:?} (expected exp1, exp2, exp3, exp4, exp1-faults, faults-ref, faults-multi or faults-nlos)"
+    )]
     UnknownScenario(String),
     /// A dataset row the redraw cannot regenerate.
     #[error("cannot redraw: {0}")]

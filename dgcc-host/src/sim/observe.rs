@@ -1,5 +1,6 @@
-//! Range observations of the paper's scenarios (spec §9, paper Table 2),
-//! fault injection, the initial estimate and the evaluation periods.
+//! Range observations of the paper's scenarios (spec §9, paper Table 2) and
+//! of the fault families (spec §11), fault injection, the initial estimate
+//! and the evaluation periods.
 //!
 //! * U-B: for every UAV and every station of the scenario's site, the true
 //!   range plus N(0, `sigma_ub_m`^2) (2.0 m).
@@ -8,14 +9,18 @@
 //!   (1.5 m), its own draw (spec §9 [choice]).
 //! * Exp. 2 uses the site BS0-BS3; Exp. 3 loses every row independently with
 //!   `loss_prob` (0.2); Exp. 4 drops U-B rows whose UAV is below
-//!   `mask_deg` (10 deg) over the station's horizon; exp1-faults adds the
-//!   faults of spec §9 ([`FaultPlan::paper`]).
+//!   `mask_deg` (10 deg) over the station's horizon.
+//! * The fault families ([`Scenario::FAULT_FAMILIES`]), each on the Exp. 1
+//!   setup: exp1-faults (the faults of spec §9), faults-ref, faults-multi and
+//!   faults-nlos ([`Scenario::faults`] says what each injects). Their faults
+//!   are data ([`Fault`]): the dataset declares them in `[[fault]]`, and a
+//!   [`Twin`] of the scenario keeps the declaration with its status.
 //!
 //! All draws come from [`super::rng`] with the Monte Carlo key `(seed, run)`:
 //! the base noise of a row depends only on (seed, run, epoch, uav,
-//! station|peer), never on the scenario, so run `k` of every scenario shares
-//! it; loss, fault noise, fault outliers and the initial error have their own
-//! streams.
+//! station|peer), never on the scenario or twin, so run `k` of every scenario
+//! shares it; loss, every fault kind ([`super::fault`]) and the initial error
+//! have their own streams.
 //!
 //! Every true range of the presets exceeds 1 km, so a simulated range is
 //! positive; with absurd noise settings a range is clamped to 1 mm, keeping
@@ -24,29 +29,102 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::dataset::{Dataset, Kinematic, Meta, Period, Site, TruthRow, UbRow, UuRow};
+use crate::dataset::{
+    CompositeFault, Dataset, FAULTS_FORMAT_VERSION, Fault, FaultKind, FaultStatus, FaultTarget,
+    FlakyFault, Kinematic, Meta, NlosFault, Period, Site, TruthRow, UbRow, UuRow,
+};
 
 use super::SimError;
+use super::fault::{FaultDraws, Rows};
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::site::{distance, elevation, paper_site, subset};
 use super::trajectory::{self, RATE_HZ, RoutePlan};
 
-/// The UAV (0-based; "UAV3" in the paper) whose observations the faults hit.
+/// The paper's composite fault model (spec §9); see [`CompositeFault`].
+pub type FaultModel = CompositeFault;
+
+/// exp1-faults: the UAV (0-based; "UAV3" in the paper) whose observations the faults hit.
 pub const FAULT_UAV: usize = 2;
-/// The station (BS1) whose range to [`FAULT_UAV`] the U-B fault hits.
+/// exp1-faults: the station (BS1) whose range to [`FAULT_UAV`] the U-B fault hits.
 pub const FAULT_STATION: usize = 1;
-/// U-U fault window, half-open epochs.
+/// exp1-faults: U-U fault window (`uu-fault`), half-open epochs.
 pub const UU_FAULT_WINDOW: [u32; 2] = [1000, 1500];
-/// U-B fault window, half-open epochs.
+/// exp1-faults: U-B fault window (`ub-fault`), half-open epochs.
 pub const UB_FAULT_WINDOW: [u32; 2] = [2000, 2500];
-/// Concurrent (U-U and U-B) fault window, half-open epochs.
+/// exp1-faults: concurrent (U-U and U-B) fault window (`concurrent`), half-open epochs.
 pub const CONCURRENT_WINDOW: [u32; 2] = [3000, 3500];
+
+/// faults-ref: the UAV whose range to the reference station is faulted.
+/// UAV3 (uav 2) in [`REF_FAULT_WINDOW`] = exp1-faults' `ub-fault` UAV and
+/// window, so that the two scenarios differ only in the station (BS1 there,
+/// the reference here): what the fault costs because it enters every single
+/// difference.
+pub const REF_FAULT_UAV: usize = 2;
+/// faults-ref: the reference station (BS0, id 0, the dataset's reference).
+pub const REF_FAULT_STATION: usize = 0;
+/// faults-ref: the window of the composite fault (`f-ref`), half-open epochs.
+pub const REF_FAULT_WINDOW: [u32; 2] = [2000, 2500];
+
+/// faults-multi: the UAV with steps on two stations at once (UAV1, uav 0).
+pub const MULTI_STEP_UAV: usize = 0;
+/// faults-multi: (station, step in metres) of the two-station fault: BS1
+/// +12 m and BS2 +18 m (inside the issue's +10..+20 m; two non-reference
+/// stations, so the two single differences they enter do not share the
+/// fault; 6 and 9 sigma of the 2 m U-B noise).
+pub const MULTI_STEPS: [(usize, f64); 2] = [(1, 12.0), (2, 18.0)];
+/// faults-multi: window of the steps (`f-2st`), half-open epochs (50 s).
+pub const MULTI_STEP_WINDOW: [u32; 2] = [1000, 1500];
+/// faults-multi: the UAV whose own U-U rows carry the paper's composite
+/// fault (UAV2, uav 1: another UAV than [`MULTI_STEP_UAV`] and than
+/// exp1-faults' UAV3).
+pub const MULTI_UU_UAV: usize = 1;
+/// faults-multi: window of the U-U fault (`f-uu`), half-open epochs (50 s).
+pub const MULTI_UU_WINDOW: [u32; 2] = [2500, 3000];
+
+/// faults-nlos: the UAV with the NLOS episode (UAV2, uav 1).
+pub const NLOS_UAV: usize = 1;
+/// faults-nlos: the station of the NLOS episode: BS5, the station farthest
+/// from the search pattern (about 33 km east of BS0) and so the one seen at
+/// the lowest elevation, where NLOS and multipath are most likely.
+pub const NLOS_STATION: usize = 5;
+/// faults-nlos: window of the NLOS episode (`f-nlos`), half-open epochs
+/// (80 s: a long episode).
+pub const NLOS_WINDOW: [u32; 2] = [1000, 1800];
+/// faults-nlos: the two UAVs of the flaky link (UAV1 <-> UAV3); both copies,
+/// uav 0 -> 2 and uav 2 -> 0, are faulted.
+pub const FLAKY_LINK: [usize; 2] = [0, 2];
+/// faults-nlos: window of the flaky link (`f-link`), half-open epochs (80 s).
+pub const FLAKY_WINDOW: [u32; 2] = [2400, 3200];
+
+/// faults-nlos: the NLOS episode's fault: a bias between 4 and 12 m varying
+/// over periods of 1000, 450 and 200 epochs (100, 45 and 20 s; peak slope
+/// 0.046 m per epoch, so slow against the 10 Hz filter), with a +25 m spike
+/// at 3 % of the epochs (about 24 in the 800-epoch window).
+pub fn nlos_fault() -> NlosFault {
+    NlosFault {
+        bias_min_m: 4.0,
+        bias_max_m: 12.0,
+        periods_epochs: vec![1000, 450, 200],
+        spike_prob: 0.03,
+        spike_m: 25.0,
+    }
+}
+
+/// faults-nlos: the flaky link's fault: +25 m in bursts of 5 epochs (0.5 s),
+/// each burst bad with probability 0.1 (10 % of the epochs, about 16 bursts
+/// in the 800-epoch window); both copies go bad together.
+pub const FLAKY: FlakyFault = FlakyFault {
+    prob: 0.1,
+    error_m: 25.0,
+    burst_epochs: 5,
+};
+
 /// First epoch of the `post-convergence` period (30 s).
 pub const POST_CONVERGENCE_EPOCH: u32 = 300;
 /// Free-text frame of the simulated datasets.
 pub const FRAME: &str = "local ENU, metres, origin at the site datum below BS0 (spec section 9)";
 
-/// The simulated scenarios of spec §9.
+/// The simulated scenarios of spec §9 and the fault families of spec §11.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Scenario {
     /// 6 stations, no loss, no mask.
@@ -59,19 +137,52 @@ pub enum Scenario {
     Exp4,
     /// Exp. 1 with the faults of spec §9 on UAV3 (uav 2).
     Exp1Faults,
+    /// Exp. 1 with the paper's composite fault on UAV3's range to the
+    /// reference station BS0 (`f-ref`).
+    FaultsRef,
+    /// Exp. 1 with steps on two stations of UAV1 at once (`f-2st`) and the
+    /// composite U-U fault on UAV2 in another window (`f-uu`).
+    FaultsMulti,
+    /// Exp. 1 with a long NLOS episode on UAV2-BS5 (`f-nlos`) and a flaky
+    /// UAV1-UAV3 link in another window (`f-link`).
+    FaultsNlos,
 }
 
+/// The named fault windows of exp1-faults (spec §9).
+const EXP1_FAULT_WINDOWS: [(&str, [u32; 2]); 3] = [
+    ("uu-fault", UU_FAULT_WINDOW),
+    ("ub-fault", UB_FAULT_WINDOW),
+    ("concurrent", CONCURRENT_WINDOW),
+];
+const REF_FAULT_WINDOWS: [(&str, [u32; 2]); 1] = [("f-ref", REF_FAULT_WINDOW)];
+const MULTI_FAULT_WINDOWS: [(&str, [u32; 2]); 2] =
+    [("f-2st", MULTI_STEP_WINDOW), ("f-uu", MULTI_UU_WINDOW)];
+const NLOS_FAULT_WINDOWS: [(&str, [u32; 2]); 2] =
+    [("f-nlos", NLOS_WINDOW), ("f-link", FLAKY_WINDOW)];
+
 impl Scenario {
-    /// Every scenario, in the paper's order.
-    pub const ALL: [Scenario; 5] = [
+    /// Every scenario: the paper's, then the other fault families.
+    pub const ALL: [Scenario; 8] = [
         Scenario::Exp1,
         Scenario::Exp2,
         Scenario::Exp3,
         Scenario::Exp4,
         Scenario::Exp1Faults,
+        Scenario::FaultsRef,
+        Scenario::FaultsMulti,
+        Scenario::FaultsNlos,
     ];
 
-    /// The dataset name: `exp1`, `exp2`, `exp3`, `exp4` or `exp1-faults`.
+    /// The scenarios with faults (spec §11), each with its twins.
+    pub const FAULT_FAMILIES: [Scenario; 4] = [
+        Scenario::Exp1Faults,
+        Scenario::FaultsRef,
+        Scenario::FaultsMulti,
+        Scenario::FaultsNlos,
+    ];
+
+    /// The dataset name: `exp1`, `exp2`, `exp3`, `exp4`, `exp1-faults`,
+    /// `faults-ref`, `faults-multi` or `faults-nlos` (stable).
     pub fn name(self) -> &'static str {
         match self {
             Scenario::Exp1 => "exp1",
@@ -79,6 +190,9 @@ impl Scenario {
             Scenario::Exp3 => "exp3",
             Scenario::Exp4 => "exp4",
             Scenario::Exp1Faults => "exp1-faults",
+            Scenario::FaultsRef => "faults-ref",
+            Scenario::FaultsMulti => "faults-multi",
+            Scenario::FaultsNlos => "faults-nlos",
         }
     }
 
@@ -109,11 +223,132 @@ impl Scenario {
         self == Scenario::Exp4
     }
 
-    /// The injected faults (none except for exp1-faults).
-    pub fn faults(self, model: FaultModel) -> FaultPlan {
+    /// Whether the scenario injects faults (one of [`Scenario::FAULT_FAMILIES`]).
+    pub fn is_fault_family(self) -> bool {
+        Self::FAULT_FAMILIES.contains(&self)
+    }
+
+    /// The named fault windows, half-open epochs, in time order: each is a
+    /// period of the dataset (for every UAV) named for its fault; `normal`
+    /// is their complement. Empty for a scenario without faults.
+    pub fn fault_windows(self) -> &'static [(&'static str, [u32; 2])] {
         match self {
-            Scenario::Exp1Faults => FaultPlan::paper(model),
-            _ => FaultPlan::default(),
+            Scenario::Exp1Faults => &EXP1_FAULT_WINDOWS,
+            Scenario::FaultsRef => &REF_FAULT_WINDOWS,
+            Scenario::FaultsMulti => &MULTI_FAULT_WINDOWS,
+            Scenario::FaultsNlos => &NLOS_FAULT_WINDOWS,
+            _ => &[],
+        }
+    }
+
+    /// The names of the fault periods ([`Scenario::fault_windows`]), e.g.
+    /// `["f-2st", "f-uu"]` for faults-multi.
+    pub fn fault_periods(self) -> Vec<&'static str> {
+        self.fault_windows().iter().map(|(n, _)| *n).collect()
+    }
+
+    /// The injected faults, status `injected` (none for Exp. 1-4); `model`
+    /// is the composite fault of exp1-faults, faults-ref and faults-multi's
+    /// U-U fault. In declaration order (faults on one row add in this order):
+    ///
+    /// * exp1-faults: UAV3's own U-U rows (every peer) in [1000, 1500) and
+    ///   [3000, 3500); UAV3-BS1 in [2000, 2500) and [3000, 3500); composite.
+    /// * faults-ref: UAV3-BS0 (the reference) in [2000, 2500); composite.
+    /// * faults-multi: UAV1-BS1 +12 m and UAV1-BS2 +18 m, steps, in
+    ///   [1000, 1500); UAV2's own U-U rows (every peer) in [2500, 3000),
+    ///   composite.
+    /// * faults-nlos: UAV2-BS5 in [1000, 1800), [`nlos_fault`]; both copies
+    ///   of the UAV1-UAV3 link (uav 0 -> 2, uav 2 -> 0) in [2400, 3200),
+    ///   [`FLAKY`].
+    pub fn faults(self, model: FaultModel) -> Vec<Fault> {
+        let f = |target, epochs: &[[u32; 2]], kind| Fault {
+            target,
+            epochs: epochs.to_vec(),
+            kind,
+            status: FaultStatus::Injected,
+        };
+        let composite = FaultKind::Composite(model);
+        match self {
+            Scenario::Exp1Faults => vec![
+                f(
+                    FaultTarget::Uu {
+                        uav: FAULT_UAV,
+                        peer: None,
+                    },
+                    &[UU_FAULT_WINDOW, CONCURRENT_WINDOW],
+                    composite.clone(),
+                ),
+                f(
+                    FaultTarget::Ub {
+                        uav: FAULT_UAV,
+                        station: FAULT_STATION,
+                    },
+                    &[UB_FAULT_WINDOW, CONCURRENT_WINDOW],
+                    composite,
+                ),
+            ],
+            Scenario::FaultsRef => vec![f(
+                FaultTarget::Ub {
+                    uav: REF_FAULT_UAV,
+                    station: REF_FAULT_STATION,
+                },
+                &[REF_FAULT_WINDOW],
+                composite,
+            )],
+            Scenario::FaultsMulti => {
+                let mut v: Vec<Fault> = MULTI_STEPS
+                    .iter()
+                    .map(|&(station, offset_m)| {
+                        f(
+                            FaultTarget::Ub {
+                                uav: MULTI_STEP_UAV,
+                                station,
+                            },
+                            &[MULTI_STEP_WINDOW],
+                            FaultKind::Step { offset_m },
+                        )
+                    })
+                    .collect();
+                v.push(f(
+                    FaultTarget::Uu {
+                        uav: MULTI_UU_UAV,
+                        peer: None,
+                    },
+                    &[MULTI_UU_WINDOW],
+                    composite,
+                ));
+                v
+            }
+            Scenario::FaultsNlos => {
+                let [a, b] = FLAKY_LINK;
+                vec![
+                    f(
+                        FaultTarget::Ub {
+                            uav: NLOS_UAV,
+                            station: NLOS_STATION,
+                        },
+                        &[NLOS_WINDOW],
+                        FaultKind::Nlos(nlos_fault()),
+                    ),
+                    f(
+                        FaultTarget::Uu {
+                            uav: a,
+                            peer: Some(b),
+                        },
+                        &[FLAKY_WINDOW],
+                        FaultKind::Flaky(FLAKY),
+                    ),
+                    f(
+                        FaultTarget::Uu {
+                            uav: b,
+                            peer: Some(a),
+                        },
+                        &[FLAKY_WINDOW],
+                        FaultKind::Flaky(FLAKY),
+                    ),
+                ]
+            }
+            Scenario::Exp1 | Scenario::Exp2 | Scenario::Exp3 | Scenario::Exp4 => Vec::new(),
         }
     }
 }
@@ -131,134 +366,33 @@ impl FromStr for Scenario {
     }
 }
 
-/// The fault added to an affected raw range (spec §9): with `w` the epoch
-/// offset inside a window of length `W`, a bias
-/// `bias_max_m * min(1, w / (W/2))` (the ramp restarts in each window), plus
-/// N(0, `sigma_m`^2), plus `outlier_m` with probability `outlier_prob`; noise
-/// and outlier are drawn independently per range and epoch. The fault adds to
-/// the range's ordinary noise.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FaultModel {
-    /// Final bias of the ramp, metres (2).
-    pub bias_max_m: f64,
-    /// Standard deviation of the extra Gaussian noise, metres (8).
-    pub sigma_m: f64,
-    /// Probability of an outlier per range and epoch (0.05).
-    pub outlier_prob: f64,
-    /// Outlier size, metres, added (+20).
-    pub outlier_m: f64,
-}
-
-impl Default for FaultModel {
-    fn default() -> Self {
-        Self {
-            bias_max_m: 2.0,
-            sigma_m: 8.0,
-            outlier_prob: 0.05,
-            outlier_m: 20.0,
-        }
-    }
-}
-
-impl FaultModel {
-    /// The ramp bias at `epoch` inside `window` (0 outside it), metres.
-    pub fn bias(&self, epoch: u32, window: [u32; 2]) -> f64 {
-        if !in_window(epoch, window) {
-            return 0.0;
-        }
-        let w = f64::from(epoch - window[0]);
-        let half = f64::from(window[1] - window[0]) / 2.0;
-        self.bias_max_m * (w / half).min(1.0)
-    }
-
-    /// The expected fault error at `epoch` inside `window`:
-    /// bias + `outlier_prob * outlier_m`.
-    pub fn mean_error(&self, epoch: u32, window: [u32; 2]) -> f64 {
-        if in_window(epoch, window) {
-            self.bias(epoch, window) + self.outlier_prob * self.outlier_m
-        } else {
-            0.0
-        }
-    }
-
-    fn check(&self) -> Result<(), SimError> {
-        let ok = self.bias_max_m.is_finite()
-            && self.sigma_m.is_finite()
-            && self.sigma_m >= 0.0
-            && (0.0..=1.0).contains(&self.outlier_prob)
-            && self.outlier_m.is_finite();
-        if ok {
-            Ok(())
-        } else {
-            Err(SimError::BadParameter("fault model".into()))
-        }
-    }
-}
-
-fn in_window(epoch: u32, window: [u32; 2]) -> bool {
-    epoch >= window[0] && epoch < window[1]
-}
-
-/// A fault on UAV `uav`'s own U-U rows (to every peer) in a window.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct UuFault {
-    pub uav: usize,
-    /// Half-open epoch window `[start, end)`.
-    pub window: [u32; 2],
-    pub model: FaultModel,
-}
-
-/// A fault on the range from UAV `uav` to station `station` in a window.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct UbFault {
-    pub uav: usize,
-    pub station: usize,
-    /// Half-open epoch window `[start, end)`.
-    pub window: [u32; 2],
-    pub model: FaultModel,
-}
-
-/// The faults of a dataset.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct FaultPlan {
-    pub uu: Vec<UuFault>,
-    pub ub: Vec<UbFault>,
-}
-
-impl FaultPlan {
-    /// The faults of spec §9 with `model`: UAV3's U-U rows in [1000, 1500),
-    /// the UAV3-BS1 range in [2000, 2500), both in [3000, 3500).
-    pub fn paper(model: FaultModel) -> Self {
-        let uu = |window| UuFault {
-            uav: FAULT_UAV,
-            window,
-            model,
-        };
-        let ub = |window| UbFault {
-            uav: FAULT_UAV,
-            station: FAULT_STATION,
-            window,
-            model,
-        };
-        Self {
-            uu: vec![uu(UU_FAULT_WINDOW), uu(CONCURRENT_WINDOW)],
-            ub: vec![ub(UB_FAULT_WINDOW), ub(CONCURRENT_WINDOW)],
-        }
-    }
-}
-
 /// Which version of a fault scenario to simulate (spec §11): the same
-/// trajectories and noise draws in all three (common random numbers).
+/// trajectories and noise draws in all three (common random numbers). On a
+/// scenario without faults the three are the same dataset.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Twin {
-    /// The scenario with its faults.
+    /// The scenario with its faults (their status `injected`).
     #[default]
     Faulted,
-    /// The fault-free twin: no fault is added to any row.
+    /// The fault-free twin: no fault is added to any row; the dataset still
+    /// declares the faults, with status `absent`.
     NoFaults,
-    /// Clairvoyant exclusion: the faulted data with exactly the rows that a
-    /// fault hits removed inside their windows (every other row as faulted).
+    /// Clairvoyant exclusion: the faulted data with exactly the faulty rows
+    /// removed (the rows a fault adds an error to: every targeted row inside
+    /// its windows, except the good blocks of a flaky fault); every other row
+    /// as faulted. The dataset declares the faults with status `dropped`.
     DropFaulty,
+}
+
+impl Twin {
+    /// The status the dataset gives its declared faults.
+    pub fn status(self) -> FaultStatus {
+        match self {
+            Twin::Faulted => FaultStatus::Injected,
+            Twin::NoFaults => FaultStatus::Absent,
+            Twin::DropFaulty => FaultStatus::Dropped,
+        }
+    }
 }
 
 /// Noise, loss, mask, fault and initial-error parameters; `Default` is the spec's.
@@ -272,7 +406,8 @@ pub struct SimConfig {
     pub loss_prob: f64,
     /// Exp. 4 elevation mask, degrees (10).
     pub mask_deg: f64,
-    /// The fault model of exp1-faults.
+    /// The composite fault model of exp1-faults, faults-ref and
+    /// faults-multi's U-U fault (the paper's, spec §9).
     pub fault: FaultModel,
     /// Initial position error std per axis, metres (10).
     pub sigma_p0_m: f64,
@@ -344,7 +479,8 @@ fn truth_layout(truth: &[TruthRow]) -> Result<(u32, usize), SimError> {
 }
 
 /// The U-B rows of `scenario` on `site` (normally `scenario.site()`) for truth laid out by
-/// [`trajectory::generate`], sorted by (epoch, uav, station).
+/// [`trajectory::generate`], sorted by (epoch, uav, station); the faults of
+/// [`Scenario::faults`] as `cfg.twin` says.
 pub fn ub_rows(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -359,14 +495,13 @@ pub fn ub_rows(
         return Err(SimError::BadSite("station id too large".into()));
     }
     let faults = match cfg.twin {
-        Twin::NoFaults => FaultPlan::default(),
+        Twin::NoFaults => Vec::new(),
         Twin::Faulted | Twin::DropFaulty => scenario.faults(cfg.fault),
     };
     let drop = cfg.twin == Twin::DropFaulty;
     let mut noise = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbNoise);
     let mut loss = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbLoss);
-    let mut fault_noise = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbFaultNoise);
-    let mut fault_outlier = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbFaultOutlier);
+    let mut fault_draws = FaultDraws::new(Rows::Ub, seed, run);
     let mask = cfg.mask_deg.to_radians();
     let mut rows = Vec::with_capacity(truth.len() * site.stations.len());
     for r in truth {
@@ -378,24 +513,10 @@ pub fn ub_rows(
             if scenario.has_loss() && loss.uniform(k, i, b) < cfg.loss_prob {
                 continue;
             }
-            let hit = |f: &&UbFault| f.uav == i && f.station == b && in_window(k, f.window);
-            if drop && faults.ub.iter().any(|f| hit(&f)) {
-                continue;
-            }
             let mut range =
                 distance(&r.state.pos, &st.enu) + cfg.sigma_ub_m * noise.normal(k, i, b);
-            for f in &faults.ub {
-                if f.uav == i && f.station == b && in_window(k, f.window) {
-                    range += fault_error(
-                        &f.model,
-                        f.window,
-                        k,
-                        i,
-                        b,
-                        &mut fault_noise,
-                        &mut fault_outlier,
-                    );
-                }
+            if fault_draws.apply(&faults, k, i, b, &mut range) && drop {
+                continue;
             }
             rows.push(UbRow {
                 epoch: k,
@@ -409,31 +530,13 @@ pub fn ub_rows(
     Ok(rows)
 }
 
-/// The fault error of one range: ramp bias + N(0, sigma^2) + outlier.
-pub(crate) fn fault_error(
-    model: &FaultModel,
-    window: [u32; 2],
-    epoch: u32,
-    uav: usize,
-    link: usize,
-    noise: &mut Draws,
-    outlier: &mut Draws,
-) -> f64 {
-    let mut e = model.bias(epoch, window) + model.sigma_m * noise.normal(epoch, uav, link);
-    if outlier.uniform(epoch, uav, link) < model.outlier_prob {
-        e += model.outlier_m;
-    }
-    e
-}
-
 /// The U-U noise and fault generator shared by [`uu_rows`] and the replay's
 /// redraw: one row of UAV `uav` to `peer` at `epoch` over true distance `d`.
 #[derive(Debug)]
 pub(crate) struct UuNoise {
     sigma: f64,
     noise: Draws,
-    fault_noise: Draws,
-    fault_outlier: Draws,
+    faults: FaultDraws,
 }
 
 impl UuNoise {
@@ -441,40 +544,29 @@ impl UuNoise {
         Self {
             sigma,
             noise: Draws::new(Domain::MonteCarlo, seed, run, Stream::UuNoise),
-            fault_noise: Draws::new(Domain::MonteCarlo, seed, run, Stream::UuFaultNoise),
-            fault_outlier: Draws::new(Domain::MonteCarlo, seed, run, Stream::UuFaultOutlier),
+            faults: FaultDraws::new(Rows::Uu, seed, run),
         }
     }
 
-    /// Precondition: `uav`, `peer` < [`MAX_ID`].
+    /// The range (clamped to 1 mm) and whether a fault of `faults` made the
+    /// row faulty. Precondition: `uav`, `peer` < [`MAX_ID`].
     pub(crate) fn range(
         &mut self,
         d: f64,
         epoch: u32,
         uav: usize,
         peer: usize,
-        faults: &[UuFault],
-    ) -> f64 {
+        faults: &[Fault],
+    ) -> (f64, bool) {
         let mut range = d + self.sigma * self.noise.normal(epoch, uav, peer);
-        for f in faults {
-            if f.uav == uav && in_window(epoch, f.window) {
-                range += fault_error(
-                    &f.model,
-                    f.window,
-                    epoch,
-                    uav,
-                    peer,
-                    &mut self.fault_noise,
-                    &mut self.fault_outlier,
-                );
-            }
-        }
-        range.max(1e-3)
+        let faulty = self.faults.apply(faults, epoch, uav, peer, &mut range);
+        (range.max(1e-3), faulty)
     }
 }
 
 /// The U-U rows of `scenario` for truth laid out by [`trajectory::generate`]:
-/// every ordered pair, sorted by (epoch, uav, peer).
+/// every ordered pair, sorted by (epoch, uav, peer); the faults of
+/// [`Scenario::faults`] as `cfg.twin` says.
 pub fn uu_rows(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -485,7 +577,7 @@ pub fn uu_rows(
     cfg.check()?;
     let (_, uavs) = truth_layout(truth)?;
     let faults = match cfg.twin {
-        Twin::NoFaults => FaultPlan::default(),
+        Twin::NoFaults => Vec::new(),
         Twin::Faulted | Twin::DropFaulty => scenario.faults(cfg.fault),
     };
     let drop = cfg.twin == Twin::DropFaulty;
@@ -502,16 +594,17 @@ pub fn uu_rows(
                 if scenario.has_loss() && loss.uniform(k, i, j) < cfg.loss_prob {
                     continue;
                 }
-                if drop && faults.uu.iter().any(|f| f.uav == i && in_window(k, f.window)) {
+                let d = distance(&a.state.pos, &b.state.pos);
+                let (range_m, faulty) = uu_gen.range(d, k, i, j, &faults);
+                if faulty && drop {
                     continue;
                 }
-                let d = distance(&a.state.pos, &b.state.pos);
                 rows.push(UuRow {
                     epoch: k,
                     t_s: a.t_s,
                     uav: i,
                     peer: j,
-                    range_m: uu_gen.range(d, k, i, j, &faults.uu),
+                    range_m,
                 });
             }
         }
@@ -547,24 +640,25 @@ fn clip(window: [u32; 2], epochs: u32) -> Option<[u32; 2]> {
 }
 
 /// The evaluation periods written into the dataset's meta, clipped to
-/// `[0, epochs)` (a period with no epoch left is omitted):
+/// `[0, epochs)` (a period with no epoch left is omitted), all for every UAV
+/// (`uav` absent: a fault on one UAV's rows reaches the others through
+/// cooperation, so each is evaluated for all, as the paper's Table 7 does):
 ///
-/// * every scenario: `post-convergence`, epochs >= 300, all UAVs;
-/// * exp1-faults, for uav 2: `uu-fault` [1000, 1500), `ub-fault`
-///   [2000, 2500), `concurrent` [3000, 3500), and `normal`, every epoch
-///   outside the three windows. `normal` is written too (a choice): the
-///   dataset then names every period of spec §9's Table 5 except `all`, an
-///   evaluator needs no knowledge of which names are fault windows, and a
-///   reader sees the complement explicitly. `all` (every epoch) is left to
-///   the evaluator, as for any dataset.
+/// * a fault scenario: `normal`, every epoch outside its fault windows, then
+///   one period per fault window named for its fault
+///   ([`Scenario::fault_windows`]: exp1-faults `uu-fault` [1000, 1500),
+///   `ub-fault` [2000, 2500), `concurrent` [3000, 3500); faults-ref `f-ref`;
+///   faults-multi `f-2st`, `f-uu`; faults-nlos `f-nlos`, `f-link`);
+///   `normal` is written too (a choice): an evaluator then needs no
+///   knowledge of which names are fault windows, and a reader sees the
+///   complement explicitly;
+/// * every scenario: `post-convergence`, epochs >= 300.
+///
+/// `all` (every epoch) is left to the evaluator, as for any dataset.
 pub fn periods(scenario: Scenario, epochs: u32) -> Vec<Period> {
     let mut out = Vec::new();
-    if scenario == Scenario::Exp1Faults {
-        let windows = [
-            ("uu-fault", UU_FAULT_WINDOW),
-            ("ub-fault", UB_FAULT_WINDOW),
-            ("concurrent", CONCURRENT_WINDOW),
-        ];
+    let windows = scenario.fault_windows();
+    if !windows.is_empty() {
         let mut normal = Vec::new();
         let mut start = 0;
         for (_, w) in windows {
@@ -579,15 +673,15 @@ pub fn periods(scenario: Scenario, epochs: u32) -> Vec<Period> {
         if !normal.is_empty() {
             out.push(Period {
                 name: "normal".into(),
-                uav: Some(FAULT_UAV),
+                uav: None,
                 epochs: normal,
             });
         }
         for (name, w) in windows {
-            if let Some(c) = clip(w, epochs) {
+            if let Some(c) = clip(*w, epochs) {
                 out.push(Period {
-                    name: name.into(),
-                    uav: Some(FAULT_UAV),
+                    name: (*name).into(),
+                    uav: None,
                     epochs: vec![c],
                 });
             }
@@ -627,7 +721,10 @@ pub fn simulate_with(
 
 /// [`simulate_with`] on a given truth (laid out as [`trajectory::generate`]
 /// makes it, at [`RATE_HZ`]); lets a Monte Carlo driver generate the
-/// trajectory once and share it between runs.
+/// trajectory once and share it between runs. The dataset declares the
+/// scenario's faults (`[[fault]]`, format version 2; none: version 1) with
+/// the status of `cfg.twin`: the same declaration in the three twins, so a
+/// twin says what it is a twin of.
 pub fn simulate_on_truth(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -641,14 +738,25 @@ pub fn simulate_on_truth(
     let uu = uu_rows(cfg, scenario, &truth, seed, run)?;
     let truth0: Vec<Kinematic> = truth[..uavs].iter().map(|r| r.state).collect();
     let init = initial_estimate(cfg, &truth0, seed, run);
+    let status = cfg.twin.status();
+    let faults: Vec<Fault> = scenario
+        .faults(cfg.fault)
+        .into_iter()
+        .map(|f| Fault { status, ..f })
+        .collect();
     Ok(Dataset {
         meta: Meta {
-            format_version: 1,
+            format_version: if faults.is_empty() {
+                1
+            } else {
+                FAULTS_FORMAT_VERSION
+            },
             name: scenario.name().into(),
             rate_hz: RATE_HZ,
             uavs,
             frame: FRAME.into(),
             periods: periods(scenario, epochs),
+            faults,
         },
         site,
         ub,
@@ -661,8 +769,9 @@ pub fn simulate_on_truth(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::sim::fault::in_window;
     use crate::sim::site::STATIONS_ENU;
-    use std::collections::HashMap;
+    use std::collections::{HashMap, HashSet};
 
     const EPOCHS: u32 = 4000;
 
@@ -988,7 +1097,7 @@ pub(crate) mod tests {
             vec![[0, 1000], [1500, 2000], [2500, 3000], [3500, 4000]]
         );
         for n in ["uu-fault", "ub-fault", "concurrent", "normal"] {
-            assert_eq!(get(n).uav, Some(2));
+            assert_eq!(get(n).uav, None, "evaluated for every UAV");
         }
         assert_eq!(get("post-convergence").epochs, vec![[300, 4000]]);
         assert_eq!(get("post-convergence").uav, None);
@@ -1003,13 +1112,22 @@ pub(crate) mod tests {
     #[test]
     fn datasets_round_trip_through_the_files() {
         let dir = std::env::temp_dir().join(format!("dgcc-sim-test-{}", std::process::id()));
-        for s in [Scenario::Exp1Faults, Scenario::Exp2] {
+        for s in [Scenario::Exp1Faults, Scenario::Exp2, Scenario::FaultsNlos] {
             let ds = simulate(s, 3, 2, 400).unwrap();
             let sub = dir.join(s.name());
             crate::dataset::write_dataset(&ds, &sub).unwrap();
             let back = crate::dataset::read_dataset(&sub).unwrap();
             assert_eq!(back, ds);
         }
+        // A twin's fault declarations round-trip too.
+        let cfg = SimConfig {
+            twin: Twin::DropFaulty,
+            ..SimConfig::default()
+        };
+        let ds = simulate_with(&cfg, Scenario::FaultsMulti, 3, 2, 1200).unwrap();
+        let sub = dir.join("faults-multi-drop");
+        crate::dataset::write_dataset(&ds, &sub).unwrap();
+        assert_eq!(crate::dataset::read_dataset(&sub).unwrap(), ds);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -1032,5 +1150,429 @@ pub(crate) mod tests {
         let mut truth = trajectory::generate(&RoutePlan::paper(), 10).unwrap();
         truth.swap(3, 4);
         assert!(simulate_on_truth(&SimConfig::default(), Scenario::Exp1, truth, 0, 0).is_err());
+    }
+
+    // ------------------------------------------------------------ fault families
+
+    /// (scenario, seed, run, U-B?, epoch, uav, station|peer, error in m):
+    /// range minus true distance, computed before the fault families were
+    /// added (the values depend on the noise draws only, not on the route).
+    #[allow(clippy::type_complexity)]
+    const PINNED_ERRORS: [(Scenario, u64, u32, bool, u32, usize, usize, f64); 30] = [
+        (Scenario::Exp1, 1, 0, true, 1200, 2, 1, 0.237354895),
+        (Scenario::Exp1, 1, 0, true, 2200, 2, 1, 2.530144208),
+        (Scenario::Exp1, 1, 0, true, 3400, 2, 1, 4.922761880),
+        (Scenario::Exp1, 1, 0, true, 2200, 0, 1, -2.994205595),
+        (Scenario::Exp1, 1, 0, true, 2200, 2, 0, -2.250866851),
+        (Scenario::Exp1, 1, 0, false, 1200, 2, 0, -0.534473576),
+        (Scenario::Exp1, 1, 0, false, 1300, 2, 1, -1.294352806),
+        (Scenario::Exp1, 1, 0, false, 3200, 2, 0, 1.793277503),
+        (Scenario::Exp1, 1, 0, false, 1200, 0, 2, 1.349070016),
+        (Scenario::Exp1, 1, 0, false, 2200, 2, 0, 0.028777281),
+        (Scenario::Exp1Faults, 1, 0, true, 1200, 2, 1, 0.237354895),
+        (Scenario::Exp1Faults, 1, 0, true, 2200, 2, 1, -0.437107364),
+        (Scenario::Exp1Faults, 1, 0, true, 3400, 2, 1, 29.678207094),
+        (Scenario::Exp1Faults, 1, 0, true, 2200, 0, 1, -2.994205595),
+        (Scenario::Exp1Faults, 1, 0, true, 2200, 2, 0, -2.250866851),
+        (Scenario::Exp1Faults, 1, 0, false, 1200, 2, 0, 24.910000896),
+        (Scenario::Exp1Faults, 1, 0, false, 1300, 2, 1, 0.653608179),
+        (Scenario::Exp1Faults, 1, 0, false, 3200, 2, 0, -1.297860255),
+        (Scenario::Exp1Faults, 1, 0, false, 1200, 0, 2, 1.349070016),
+        (Scenario::Exp1Faults, 1, 0, false, 2200, 2, 0, 0.028777281),
+        (Scenario::Exp1Faults, 7, 3, true, 1200, 2, 1, -3.132641467),
+        (Scenario::Exp1Faults, 7, 3, true, 2200, 2, 1, 3.070413223),
+        (Scenario::Exp1Faults, 7, 3, true, 3400, 2, 1, -4.817339690),
+        (Scenario::Exp1Faults, 7, 3, true, 2200, 0, 1, 3.464939858),
+        (Scenario::Exp1Faults, 7, 3, true, 2200, 2, 0, 0.194886449),
+        (Scenario::Exp1Faults, 7, 3, false, 1200, 2, 0, 4.753289118),
+        (Scenario::Exp1Faults, 7, 3, false, 1300, 2, 1, 0.632224489),
+        (Scenario::Exp1Faults, 7, 3, false, 3200, 2, 0, -2.927400260),
+        (Scenario::Exp1Faults, 7, 3, false, 1200, 0, 2, 0.317461148),
+        (Scenario::Exp1Faults, 7, 3, false, 2200, 2, 0, 1.402647389),
+    ];
+
+    #[test]
+    fn exp1_and_exp1_faults_are_unchanged() {
+        for (sc, seed, run) in [
+            (Scenario::Exp1, 1, 0),
+            (Scenario::Exp1Faults, 1, 0),
+            (Scenario::Exp1Faults, 7, 3),
+        ] {
+            let ds = simulate(sc, seed, run, EPOCHS).unwrap();
+            let t = truth_map(&ds);
+            for p in PINNED_ERRORS
+                .iter()
+                .filter(|p| (p.0, p.1, p.2) == (sc, seed, run))
+            {
+                let (_, _, _, ub, k, i, j, want) = *p;
+                let got = if ub {
+                    let r = ds
+                        .ub
+                        .iter()
+                        .find(|r| (r.epoch, r.uav, r.station) == (k, i, j));
+                    r.unwrap().range_m - distance(&t[&(k, i)], &STATIONS_ENU[j])
+                } else {
+                    let r = ds.uu.iter().find(|r| (r.epoch, r.uav, r.peer) == (k, i, j));
+                    r.unwrap().range_m - distance(&t[&(k, i)], &t[&(k, j)])
+                };
+                assert!((got - want).abs() < 1e-6, "{sc} {p:?}: {got}");
+            }
+            // Bit for bit, every row: the pre-family formula from the raw draws.
+            let d = |s| Draws::new(Domain::MonteCarlo, seed, run, s);
+            let (mut ub_n, mut uu_n) = (d(Stream::UbNoise), d(Stream::UuNoise));
+            let (mut ub_fn, mut ub_fo) = (d(Stream::UbFaultNoise), d(Stream::UbFaultOutlier));
+            let (mut uu_fn, mut uu_fo) = (d(Stream::UuFaultNoise), d(Stream::UuFaultOutlier));
+            let faulted = sc == Scenario::Exp1Faults;
+            let window = |k: u32, ws: &[[u32; 2]]| ws.iter().copied().find(|w| in_window(k, *w));
+            let paper = |k: u32, w: [u32; 2], n: &mut Draws, o: &mut Draws, i, j| {
+                let half = f64::from(w[1] - w[0]) / 2.0;
+                let bias = 2.0 * (f64::from(k - w[0]) / half).min(1.0);
+                let mut e = bias + 8.0 * n.normal(k, i, j);
+                if o.uniform(k, i, j) < 0.05 {
+                    e += 20.0;
+                }
+                e
+            };
+            assert_eq!(ds.ub.len(), EPOCHS as usize * 18);
+            for r in &ds.ub {
+                let (k, i, b) = (r.epoch, r.uav, r.station);
+                let mut want = distance(&t[&(k, i)], &STATIONS_ENU[b]) + 2.0 * ub_n.normal(k, i, b);
+                if let Some(w) = window(k, &[UB_FAULT_WINDOW, CONCURRENT_WINDOW])
+                    && faulted
+                    && (i, b) == (2, 1)
+                {
+                    want += paper(k, w, &mut ub_fn, &mut ub_fo, i, b);
+                }
+                assert_eq!(r.range_m.to_bits(), want.to_bits(), "{sc} {r:?}");
+            }
+            assert_eq!(ds.uu.len(), EPOCHS as usize * 6);
+            for r in &ds.uu {
+                let (k, i, j) = (r.epoch, r.uav, r.peer);
+                let mut want = distance(&t[&(k, i)], &t[&(k, j)]) + 1.5 * uu_n.normal(k, i, j);
+                if let Some(w) = window(k, &[UU_FAULT_WINDOW, CONCURRENT_WINDOW])
+                    && faulted
+                    && i == 2
+                {
+                    want += paper(k, w, &mut uu_fn, &mut uu_fo, i, j);
+                }
+                assert_eq!(r.range_m.to_bits(), want.to_bits(), "{sc} {r:?}");
+            }
+        }
+        // Exp. 1 stays a format-1 dataset without faults.
+        let e1 = simulate(Scenario::Exp1, 1, 0, 10).unwrap();
+        assert_eq!(e1.meta.format_version, 1);
+        assert!(e1.meta.faults.is_empty());
+    }
+
+    fn twin(sc: Scenario, twin: Twin, seed: u64, run: u32) -> Dataset {
+        let cfg = SimConfig {
+            twin,
+            ..SimConfig::default()
+        };
+        simulate_with(&cfg, sc, seed, run, EPOCHS).unwrap()
+    }
+
+    /// Whether a row (U-B: `link` = station; U-U: peer) is targeted by one of
+    /// `faults` at `epoch` (`None`: not), and whether every such fault is flaky.
+    fn targeted(faults: &[Fault], ub: bool, epoch: u32, uav: usize, link: usize) -> Option<bool> {
+        faults
+            .iter()
+            .filter(|f| {
+                let hit = if ub {
+                    f.target.hits_ub(uav, link)
+                } else {
+                    f.target.hits_uu(uav, link)
+                };
+                hit && f.window_at(epoch).is_some()
+            })
+            .map(|f| matches!(f.kind, FaultKind::Flaky(_)))
+            .reduce(|a, b| a && b)
+    }
+
+    /// The rows of `faulted` that differ from `clean` (same row set, same
+    /// order): each must be targeted, and every targeted non-flaky row must
+    /// differ.
+    fn faulty_rows<R: PartialEq + Copy + std::fmt::Debug>(
+        faulted: &[R],
+        clean: &[R],
+        key: impl Fn(&R) -> (u32, usize, usize),
+        is_targeted: impl Fn(u32, usize, usize) -> Option<bool>,
+    ) -> Vec<R> {
+        assert_eq!(faulted.len(), clean.len());
+        let mut out = Vec::new();
+        for (a, b) in faulted.iter().zip(clean) {
+            let (k, i, j) = key(a);
+            assert_eq!(key(a), key(b), "same row set");
+            match is_targeted(k, i, j) {
+                None => assert_eq!(a, b, "untargeted row changed"),
+                Some(flaky) if a == b => assert!(flaky, "{a:?} not faulted"),
+                Some(_) => out.push(*a),
+            }
+        }
+        out
+    }
+
+    /// Spec §11's twins, for every fault family and two runs: the fault-free
+    /// twin differs from the faulted data only on the targeted rows inside
+    /// the fault windows (every non-flaky targeted row differs; flaky ones in
+    /// their bad blocks), with the same row set; the clairvoyant twin is the
+    /// faulted data minus exactly the differing rows.
+    #[test]
+    fn twins_differ_only_on_the_faulty_rows() {
+        for sc in Scenario::FAULT_FAMILIES {
+            for run in [0, 7] {
+                let f = twin(sc, Twin::Faulted, 11, run);
+                let n = twin(sc, Twin::NoFaults, 11, run);
+                let d = twin(sc, Twin::DropFaulty, 11, run);
+                for ds in [&f, &n, &d] {
+                    check_invariants(ds);
+                }
+                let faults = sc.faults(FaultModel::default());
+                assert!(!faults.is_empty());
+                assert_eq!((&f.init, &f.truth), (&n.init, &n.truth));
+                assert_eq!((&f.init, &f.truth), (&d.init, &d.truth));
+                assert_eq!(f.meta.periods, n.meta.periods);
+                assert_eq!(f.meta.periods, d.meta.periods);
+                for (ds, status) in [
+                    (&f, FaultStatus::Injected),
+                    (&n, FaultStatus::Absent),
+                    (&d, FaultStatus::Dropped),
+                ] {
+                    assert_eq!(ds.meta.format_version, 2);
+                    let want: Vec<Fault> = faults
+                        .iter()
+                        .map(|x| Fault {
+                            status,
+                            ..x.clone()
+                        })
+                        .collect();
+                    assert_eq!(ds.meta.faults, want);
+                }
+                let faulty_ub = faulty_rows(
+                    &f.ub,
+                    &n.ub,
+                    |r| (r.epoch, r.uav, r.station),
+                    |k, i, j| targeted(&faults, true, k, i, j),
+                );
+                let drop: HashSet<(u32, usize, usize)> = faulty_ub
+                    .iter()
+                    .map(|r| (r.epoch, r.uav, r.station))
+                    .collect();
+                let kept: Vec<UbRow> =
+                    f.ub.iter()
+                        .filter(|r| !drop.contains(&(r.epoch, r.uav, r.station)))
+                        .copied()
+                        .collect();
+                assert_eq!(d.ub, kept, "{sc} run {run}: clairvoyant U-B rows");
+                let faulty_uu = faulty_rows(
+                    &f.uu,
+                    &n.uu,
+                    |r| (r.epoch, r.uav, r.peer),
+                    |k, i, j| targeted(&faults, false, k, i, j),
+                );
+                let drop: HashSet<(u32, usize, usize)> =
+                    faulty_uu.iter().map(|r| (r.epoch, r.uav, r.peer)).collect();
+                let kept: Vec<UuRow> =
+                    f.uu.iter()
+                        .filter(|r| !drop.contains(&(r.epoch, r.uav, r.peer)))
+                        .copied()
+                        .collect();
+                assert_eq!(d.uu, kept, "{sc} run {run}: clairvoyant U-U rows");
+                // The faulty row counts of each family (flaky: its bad blocks).
+                let (ub_want, uu_want) = match sc {
+                    Scenario::Exp1Faults => (1000, Some(2000)),
+                    Scenario::FaultsRef => (500, Some(0)),
+                    Scenario::FaultsMulti => (1000, Some(1000)),
+                    _ => (800, None),
+                };
+                assert_eq!(faulty_ub.len(), ub_want, "{sc} run {run}");
+                match uu_want {
+                    Some(w) => assert_eq!(faulty_uu.len(), w, "{sc} run {run}"),
+                    // 160 blocks of 5 epochs, p = 0.1, 2 copies: 2 * 5 * Bin(160, 0.1)
+                    // rows, 160 +- 114 (3 sigma).
+                    None => assert!(
+                        (50..=280).contains(&faulty_uu.len()),
+                        "{sc} run {run}: {}",
+                        faulty_uu.len()
+                    ),
+                }
+            }
+        }
+        // The twins of a scenario without faults are the scenario itself.
+        let e = twin(Scenario::Exp3, Twin::Faulted, 2, 1);
+        assert_eq!(twin(Scenario::Exp3, Twin::NoFaults, 2, 1), e);
+        assert_eq!(twin(Scenario::Exp3, Twin::DropFaulty, 2, 1), e);
+    }
+
+    type Errors<R> = Vec<(R, f64)>;
+
+    /// Faulted minus fault-free range (the injected fault error, to
+    /// rounding) of the rows where they differ.
+    fn fault_errors(sc: Scenario, seed: u64, run: u32) -> (Errors<UbRow>, Errors<UuRow>) {
+        let f = twin(sc, Twin::Faulted, seed, run);
+        let n = twin(sc, Twin::NoFaults, seed, run);
+        let ub =
+            f.ub.iter()
+                .zip(&n.ub)
+                .filter(|(a, b)| a != b)
+                .map(|(a, b)| (*a, a.range_m - b.range_m))
+                .collect();
+        let uu =
+            f.uu.iter()
+                .zip(&n.uu)
+                .filter(|(a, b)| a != b)
+                .map(|(a, b)| (*a, a.range_m - b.range_m))
+                .collect();
+        (ub, uu)
+    }
+
+    #[test]
+    fn fault_magnitudes_match_their_kinds() {
+        let (mut ref_late, mut uu_late, mut nlos) = (Vec::new(), Vec::new(), Vec::new());
+        let mut flaky_epochs = 0usize;
+        let runs = 4;
+        for run in 0..runs {
+            // faults-ref: the paper's composite fault on UAV3-BS0 only.
+            let (ub, uu) = fault_errors(Scenario::FaultsRef, 3, run);
+            assert!(uu.is_empty());
+            assert!(ub.iter().all(|(r, _)| (r.uav, r.station) == (2, 0)));
+            ref_late.extend(ub.iter().filter(|(r, _)| r.epoch >= 2250).map(|x| x.1));
+            // faults-multi: exact steps on UAV1-BS1/BS2; composite on UAV2's U-U rows.
+            let (ub, uu) = fault_errors(Scenario::FaultsMulti, 3, run);
+            assert_eq!(ub.len(), 1000);
+            for (r, e) in &ub {
+                assert!((1000..1500).contains(&r.epoch) && r.uav == 0);
+                let step = if r.station == 1 { 12.0 } else { 18.0 };
+                assert!((e - step).abs() < 1e-8, "{r:?} {e}");
+            }
+            assert!(
+                uu.iter()
+                    .all(|(r, _)| r.uav == 1 && (2500..3000).contains(&r.epoch))
+            );
+            uu_late.extend(uu.iter().filter(|(r, _)| r.epoch >= 2750).map(|x| x.1));
+            // faults-nlos.
+            let (ub, uu) = fault_errors(Scenario::FaultsNlos, 3, run);
+            assert_eq!(ub.len(), 800);
+            assert!(ub.iter().all(|(r, _)| (r.uav, r.station) == (1, 5)));
+            nlos.push(ub.iter().map(|x| x.1).collect::<Vec<f64>>());
+            let mut bad: HashMap<(u32, usize), f64> = HashMap::new();
+            for (r, e) in &uu {
+                assert!((e - 25.0).abs() < 1e-8, "{r:?} {e}");
+                assert!((2400..3200).contains(&r.epoch));
+                assert!([(0, 2), (2, 0)].contains(&(r.uav, r.peer)), "{r:?}");
+                bad.insert((r.epoch, r.uav), *e);
+            }
+            for &(k, i) in bad.keys() {
+                // Both copies together, in whole blocks of 5 from the window start.
+                assert!(bad.contains_key(&(k, 2 - i)), "copy of {k} {i}");
+                let start = 2400 + (k - 2400) / 5 * 5;
+                assert!((start..start + 5).all(|e| bad.contains_key(&(e, i))));
+            }
+            flaky_epochs += bad.len() / 2;
+        }
+        // Composite, second half of the window: mean 2 + 0.05 * 20 = 3 m, std
+        // sqrt(8^2 + 0.0475 * 20^2) = 9.1 m; 1000 samples: std of the mean 0.29 m.
+        let (m, s) = mean_std(&ref_late);
+        assert!(
+            (m - 3.0).abs() < 1.0 && (s - 9.1).abs() < 0.8,
+            "ref {m} {s}"
+        );
+        assert!(
+            ref_late.iter().filter(|e| **e > 25.0).count() > 5,
+            "outliers"
+        );
+        let (m, s) = mean_std(&uu_late);
+        assert!((m - 3.0).abs() < 1.0 && (s - 9.1).abs() < 0.8, "uu {m} {s}");
+        // NLOS: the bias within [4, 12] m, slowly varying and varying; spikes
+        // +25 m on top at 3 % (3200 epochs: std of the rate 0.003).
+        let mut spikes = 0usize;
+        for e in &nlos {
+            let bias: Vec<f64> = e.iter().copied().filter(|x| *x < 20.0).collect();
+            spikes += e.len() - bias.len();
+            assert!(bias.iter().all(|b| (4.0 - 1e-8..=12.0 + 1e-8).contains(b)));
+            let lo = bias.iter().copied().fold(f64::MAX, f64::min);
+            let hi = bias.iter().copied().fold(f64::MIN, f64::max);
+            assert!(hi - lo > 1.0, "the bias changes: {lo} {hi}");
+            for x in e.iter().filter(|x| **x >= 20.0) {
+                assert!((29.0 - 1e-8..=37.0 + 1e-8).contains(x), "spike {x}");
+            }
+            // Consecutive epochs without spikes: at most 0.046 m apart.
+            for w in e.windows(2) {
+                if w[0] < 20.0 && w[1] < 20.0 {
+                    assert!((w[1] - w[0]).abs() < 0.047, "{w:?}");
+                }
+            }
+        }
+        let rate = spikes as f64 / (800.0 * f64::from(runs));
+        assert!((rate - 0.03).abs() < 0.012, "spike rate {rate}");
+        // Flaky: 10 % of the epochs in 640 blocks: std of the rate 0.012.
+        let rate = flaky_epochs as f64 / (800.0 * f64::from(runs));
+        assert!((rate - 0.1).abs() < 0.04, "flaky rate {rate}");
+    }
+
+    #[test]
+    fn fault_family_periods_and_names() {
+        assert_eq!(
+            Scenario::FAULT_FAMILIES.map(Scenario::name),
+            ["exp1-faults", "faults-ref", "faults-multi", "faults-nlos"]
+        );
+        assert_eq!(Scenario::ALL[4..], Scenario::FAULT_FAMILIES);
+        for s in Scenario::ALL {
+            assert_eq!(s.is_fault_family(), !s.fault_windows().is_empty());
+            assert_eq!(
+                s.is_fault_family(),
+                !s.faults(FaultModel::default()).is_empty()
+            );
+        }
+        assert_eq!(Scenario::FaultsRef.fault_periods(), ["f-ref"]);
+        assert_eq!(Scenario::FaultsMulti.fault_periods(), ["f-2st", "f-uu"]);
+        assert_eq!(Scenario::FaultsNlos.fault_periods(), ["f-nlos", "f-link"]);
+        assert_eq!(
+            Scenario::Exp1Faults.fault_periods(),
+            ["uu-fault", "ub-fault", "concurrent"]
+        );
+        for s in Scenario::FAULT_FAMILIES {
+            let ws = s.fault_windows();
+            // >= 500 epochs, after epoch 600, inside 4000, in order, not overlapping.
+            for (i, (_, w)) in ws.iter().enumerate() {
+                assert!(
+                    w[1] - w[0] >= 500 && w[0] >= 600 && w[1] <= 4000,
+                    "{s} {w:?}"
+                );
+                if i > 0 {
+                    assert!(ws[i - 1].1[1] <= w[0], "{s}");
+                }
+            }
+            // Every fault lies inside a named window.
+            for f in s.faults(FaultModel::default()) {
+                for w in &f.epochs {
+                    assert!(ws.iter().any(|(_, n)| n[0] <= w[0] && w[1] <= n[1]), "{s}");
+                }
+            }
+            let p = periods(s, EPOCHS);
+            let names: Vec<&str> = p.iter().map(|x| x.name.as_str()).collect();
+            let mut want = vec!["normal"];
+            want.extend(s.fault_periods());
+            want.push("post-convergence");
+            assert_eq!(names, want, "{s}");
+            assert!(p.iter().all(|x| x.uav.is_none()));
+            // normal is the complement of the fault windows.
+            for k in 0..EPOCHS {
+                let in_fault = ws.iter().any(|(_, w)| in_window(k, *w));
+                let in_normal = p[0].epochs.iter().any(|w| in_window(k, *w));
+                assert_eq!(in_normal, !in_fault, "{s} {k}");
+            }
+        }
+        let p = periods(Scenario::FaultsNlos, EPOCHS);
+        assert_eq!(p[0].epochs, vec![[0, 1000], [1800, 2400], [3200, 4000]]);
+        // The Monte Carlo's list of fault period names is the families'.
+        let names: Vec<&str> = Scenario::FAULT_FAMILIES
+            .iter()
+            .flat_map(|s| s.fault_periods())
+            .collect();
+        assert_eq!(names, crate::montecarlo::FAULT_PERIODS);
+        // The reference station of faults-ref is the dataset's reference.
+        let ds = simulate(Scenario::FaultsRef, 1, 0, 10).unwrap();
+        assert_eq!(ds.site.reference, REF_FAULT_STATION);
     }
 }

@@ -24,9 +24,13 @@
 //!   then);
 //! * U-U rows: every ordered pair at every epoch, simulated as in
 //!   [`super::observe`] with the U-U fault on UAV3 (uav 2) in [2500, 3000);
-//!   they are exactly `redraw_uu(ds, truth, recording_seed, 0, Some(fault))`;
+//!   they are exactly `redraw_uu(ds, truth, recording_seed, 0, &[fault])`;
 //! * periods `first-200s` (all UAVs, [0, 2000)), `ub-anomaly` (uav 0,
 //!   [1200, 1300)), `uu-fault` (uav 2, [2500, 3000));
+//! * declared faults (`[[fault]]`, format version 2): the anomaly, one
+//!   `recorded` U-B fault per anomaly station (it is part of the recording:
+//!   no redraw makes or removes it), and the U-U fault, `composite` with the
+//!   spec's model on UAV3's own U-U rows (the one the Monte Carlo redraws);
 //! * `init` (default; `with_init`): truth at epoch 0 + N(0, 10^2 m^2) per
 //!   position axis, N(0, 5^2 (m/s)^2) per velocity axis, one fixed draw of
 //!   the recording seed, so every Monte Carlo run starts alike (S-EKF is the
@@ -37,19 +41,24 @@
 //!   fail, so that start comes only late in the first 200 s, leaving the
 //!   `first-200s` period almost unfiltered.
 //!
-//! # The Monte Carlo redraw ([`redraw_uu`])
+//! # The Monte Carlo redraw ([`redraw_uu`], [`redraw_all`])
 //!
 //! Run `k` regenerates every U-U row of a dataset from the truth with the U-U
-//! noise (and the U-U fault of its window), keyed by `(seed, k)` with the
-//! same stream layout as the simulated scenarios; the rows kept are exactly
-//! the dataset's (epoch, uav, peer) set, the U-B rows are left as recorded.
+//! noise and exactly the U-U faults the dataset declares as `injected`
+//! ([`uu_faults`]), keyed by `(seed, k)` with the same stream layout as the
+//! simulated scenarios; the rows kept are exactly the dataset's (epoch, uav,
+//! peer) set, the U-B rows are left as recorded. With the dataset's own seed
+//! and run it reproduces a simulated dataset's U-U rows bit for bit.
 
 use std::collections::HashMap;
 
-use crate::dataset::{Dataset, Kinematic, Meta, Period, TruthRow, UbRow, UuRow};
+use crate::dataset::{
+    Dataset, FAULTS_FORMAT_VERSION, Fault, FaultKind, FaultStatus, FaultTarget, Kinematic, Meta,
+    Period, TruthRow, UbRow, UuRow,
+};
 
 use super::SimError;
-use super::observe::{FaultModel, SimConfig, UuFault, UuNoise, initial_estimate};
+use super::observe::{FaultModel, SimConfig, UuNoise, initial_estimate};
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::site::{distance, paper_site};
 use super::trajectory::{self, RATE_HZ, RoutePlan, UAVS};
@@ -117,12 +126,32 @@ impl Default for Anomaly {
     }
 }
 
-/// The U-U fault of the replay (spec §9): uav 2, [2500, 3000), the §9 model.
-pub fn replay_uu_fault() -> UuFault {
-    UuFault {
-        uav: 2,
-        window: REPLAY_UU_FAULT_WINDOW,
-        model: FaultModel::default(),
+impl Anomaly {
+    /// The anomaly as declared faults: one `recorded` U-B fault per station.
+    pub fn faults(&self) -> Vec<Fault> {
+        self.stations
+            .iter()
+            .map(|&station| Fault {
+                target: FaultTarget::Ub {
+                    uav: self.uav,
+                    station,
+                },
+                epochs: vec![self.window],
+                kind: FaultKind::Recorded,
+                status: FaultStatus::Injected,
+            })
+            .collect()
+    }
+}
+
+/// The U-U fault of the replay (spec §9): uav 2's own U-U rows (every
+/// peer), [2500, 3000), the §9 composite model.
+pub fn replay_uu_fault() -> Fault {
+    Fault {
+        target: FaultTarget::Uu { uav: 2, peer: None },
+        epochs: vec![REPLAY_UU_FAULT_WINDOW],
+        kind: FaultKind::Composite(FaultModel::default()),
+        status: FaultStatus::Injected,
     }
 }
 
@@ -140,8 +169,9 @@ pub struct ReplayConfig {
     pub sigma_uu_m: f64,
     pub coverage: Coverage,
     pub anomaly: Anomaly,
-    /// The U-U fault of the simulated U-U rows (`None`: no fault).
-    pub uu_fault: Option<UuFault>,
+    /// The U-U fault of the simulated U-U rows (`None`: no fault); a fault
+    /// on U-U rows with a generated kind (not `recorded`).
+    pub uu_fault: Option<Fault>,
     /// Write `init`: truth at epoch 0 + N(0, 10^2 m^2) per position axis and
     /// N(0, 5^2 (m/s)^2) per velocity axis, drawn once from the recording
     /// seed (the same in every Monte Carlo run). Default true (module docs).
@@ -178,7 +208,13 @@ impl ReplayConfig {
             && (0.0..=1.0).contains(&c.switch_prob)
             && a.base_m.is_finite()
             && a.amp_m.is_finite()
-            && a.stations.iter().all(|s| *s < MAX_ID);
+            && a.stations.iter().all(|s| *s < MAX_ID)
+            && a.window[0] < a.window[1]
+            && self.uu_fault.as_ref().is_none_or(|f| {
+                matches!(f.target, FaultTarget::Uu { .. })
+                    && !f.epochs.is_empty()
+                    && f.kind != FaultKind::Recorded
+            });
         if ok {
             Ok(())
         } else {
@@ -251,14 +287,11 @@ fn clip(window: [u32; 2], epochs: u32) -> Option<[u32; 2]> {
 
 /// The replay periods, clipped to `[0, epochs)` (empty ones omitted).
 pub fn replay_periods(cfg: &ReplayConfig) -> Vec<Period> {
-    let mut specs = vec![
+    let specs = vec![
         ("first-200s", None, [0, FIRST_200S_END]),
         ("ub-anomaly", Some(cfg.anomaly.uav), cfg.anomaly.window),
     ];
-    if let Some(f) = &cfg.uu_fault {
-        specs.push(("uu-fault", Some(f.uav), f.window));
-    }
-    specs
+    let mut out: Vec<Period> = specs
         .into_iter()
         .filter_map(|(name, uav, w)| {
             clip(w, cfg.epochs).map(|c| Period {
@@ -267,7 +300,22 @@ pub fn replay_periods(cfg: &ReplayConfig) -> Vec<Period> {
                 epochs: vec![c],
             })
         })
-        .collect()
+        .collect();
+    if let Some(f) = &cfg.uu_fault {
+        let epochs: Vec<[u32; 2]> = f
+            .epochs
+            .iter()
+            .filter_map(|&w| clip(w, cfg.epochs))
+            .collect();
+        if !epochs.is_empty() {
+            out.push(Period {
+                name: "uu-fault".into(),
+                uav: Some(f.target.uav()),
+                epochs,
+            });
+        }
+    }
+    out
 }
 
 /// The replay-style dataset of the module docs, with `truth`.
@@ -290,14 +338,21 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
             });
         }
     }
+    let mut faults = cfg.anomaly.faults();
+    faults.extend(cfg.uu_fault.iter().cloned());
     let mut ds = Dataset {
         meta: Meta {
-            format_version: 1,
+            format_version: if faults.is_empty() {
+                1
+            } else {
+                FAULTS_FORMAT_VERSION
+            },
             name: REPLAY_NAME.into(),
             rate_hz: RATE_HZ,
             uavs: UAVS,
             frame: super::observe::FRAME.into(),
             periods: replay_periods(cfg),
+            faults,
         },
         site: paper_site(),
         ub,
@@ -311,7 +366,7 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
         &truth,
         cfg.recording_seed,
         0,
-        cfg.uu_fault.as_ref(),
+        cfg.uu_fault.as_slice(),
     )?;
     if cfg.with_init {
         let sim = SimConfig::default();
@@ -323,22 +378,25 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
 }
 
 /// Monte Carlo run `run` of the replay: every U-U row of `ds` regenerated
-/// from `truth` as true distance + N(0, 1.5^2 m^2) (+ the fault of `fault` on
-/// its UAV's own rows in its window), keyed by `(seed, run)` with the
-/// simulator's stream layout ([`super::rng`]). The result has exactly the
-/// rows of `ds.uu` (same order, epochs, times, uav and peer), only the ranges
-/// change; the U-B rows are not touched.
+/// from `truth` as true distance + N(0, 1.5^2 m^2), plus the errors of
+/// `faults` on the rows they hit (in the order given; faults on U-B rows
+/// hit none), keyed by `(seed, run)` with the simulator's stream layout
+/// ([`super::rng`], [`super::fault`]). The result has exactly the rows of
+/// `ds.uu` (same order, epochs, times, uav and peer), only the ranges
+/// change; the U-B rows are not touched. `status` is not looked at: the
+/// caller passes the faults to inject ([`uu_faults`]).
 ///
-/// Errors: a U-U row whose epoch lacks the truth of its UAV or peer, or an
-/// id of 2^16 or more.
+/// Errors: a U-U row whose epoch lacks the truth of its UAV or peer, an id
+/// of 2^16 or more, a `recorded` fault on U-U rows (there is nothing to
+/// redraw it from), or a composite model out of its domain.
 pub fn redraw_uu(
     ds: &Dataset,
     truth: &[TruthRow],
     seed: u64,
     run: u32,
-    fault: Option<&UuFault>,
+    faults: &[Fault],
 ) -> Result<Vec<UuRow>, SimError> {
-    redraw_uu_with(1.5, ds, truth, seed, run, fault)
+    redraw_uu_with(1.5, ds, truth, seed, run, faults)
 }
 
 /// [`redraw_uu`] with an explicit U-U noise std `sigma_uu_m` (metres, finite, >= 0).
@@ -348,21 +406,34 @@ pub fn redraw_uu_with(
     truth: &[TruthRow],
     seed: u64,
     run: u32,
-    fault: Option<&UuFault>,
+    faults: &[Fault],
 ) -> Result<Vec<UuRow>, SimError> {
     if !(sigma_uu_m.is_finite() && sigma_uu_m >= 0.0) {
         return Err(SimError::BadParameter("sigma_uu_m".into()));
     }
-    if let Some(f) = fault
-        && (f.model.sigma_m.is_nan() || !(0.0..=1.0).contains(&f.model.outlier_prob))
-    {
-        return Err(SimError::BadParameter("U-U fault model".into()));
+    let faults: Vec<Fault> = faults
+        .iter()
+        .filter(|f| matches!(f.target, FaultTarget::Uu { .. }))
+        .cloned()
+        .collect();
+    for f in &faults {
+        match &f.kind {
+            FaultKind::Composite(m) => m
+                .check()
+                .map_err(|_| SimError::BadParameter("U-U fault model".into()))?,
+            FaultKind::Recorded => {
+                return Err(SimError::Redraw(format!(
+                    "a recorded U-U fault ({:?}) cannot be redrawn",
+                    f.target
+                )));
+            }
+            _ => {}
+        }
     }
     let pos: HashMap<(u32, usize), [f64; 3]> = truth
         .iter()
         .map(|r| ((r.epoch, r.uav), r.state.pos))
         .collect();
-    let faults: Vec<UuFault> = fault.into_iter().copied().collect();
     let mut uu_gen = UuNoise::new(sigma_uu_m, seed, run);
     ds.uu
         .iter()
@@ -377,11 +448,38 @@ pub fn redraw_uu_with(
             };
             let d = distance(get(r.uav)?, get(r.peer)?);
             Ok(UuRow {
-                range_m: uu_gen.range(d, r.epoch, r.uav, r.peer, &faults),
+                range_m: uu_gen.range(d, r.epoch, r.uav, r.peer, &faults).0,
                 ..*r
             })
         })
         .collect()
+}
+
+/// The U-U faults a replay Monte Carlo regenerates: exactly the dataset's
+/// declared faults on U-U rows with status `injected`, in declaration order.
+/// An `absent` fault (a fault-free twin) is not injected, nor a `dropped`
+/// one (a clairvoyant twin: its faulty rows are not in the dataset, and the
+/// rows left are redrawn fault-free). A dataset without `[[fault]]` entries
+/// (e.g. format version 1) has none, whatever its periods are called.
+pub fn uu_faults(ds: &Dataset) -> Vec<Fault> {
+    ds.meta
+        .faults
+        .iter()
+        .filter(|f| matches!(f.target, FaultTarget::Uu { .. }) && f.status == FaultStatus::Injected)
+        .cloned()
+        .collect()
+}
+
+/// Run `run` of a replay Monte Carlo: every U-U row of `ds` redrawn from its
+/// truth with the faults of [`uu_faults`] ([`redraw_uu`], seed `seed`).
+///
+/// Errors: no `truth.csv`, or those of [`redraw_uu`].
+pub fn redraw_all(ds: &Dataset, seed: u64, run: u32) -> Result<Vec<UuRow>, SimError> {
+    let truth = ds
+        .truth
+        .as_deref()
+        .ok_or_else(|| SimError::Redraw("a Monte Carlo replay needs truth.csv".into()))?;
+    redraw_uu(ds, truth, seed, run, &uu_faults(ds))
 }
 
 #[cfg(test)]
@@ -544,13 +642,16 @@ mod tests {
         let ds = replay();
         let truth = ds.truth.clone().unwrap();
         let fault = replay_uu_fault();
-        let r0 = redraw_uu(&ds, &truth, 2026, 0, Some(&fault)).unwrap();
+        let r0 = redraw_uu(&ds, &truth, 2026, 0, std::slice::from_ref(&fault)).unwrap();
         assert_eq!(
             r0, ds.uu,
             "the dataset's U-U rows are run 0 of the recording seed"
         );
-        let r1 = redraw_uu(&ds, &truth, 2026, 1, Some(&fault)).unwrap();
-        assert_eq!(r1, redraw_uu(&ds, &truth, 2026, 1, Some(&fault)).unwrap());
+        let r1 = redraw_uu(&ds, &truth, 2026, 1, std::slice::from_ref(&fault)).unwrap();
+        assert_eq!(
+            r1,
+            redraw_uu(&ds, &truth, 2026, 1, std::slice::from_ref(&fault)).unwrap()
+        );
         assert_eq!(r1.len(), ds.uu.len());
         let mut changed = 0;
         for (a, b) in ds.uu.iter().zip(&r1) {
@@ -577,7 +678,7 @@ mod tests {
         assert!(m.abs() < 0.05 && (s - 1.5).abs() < 0.04, "{m} {s}");
         let mut late = Vec::new();
         for run in 1..5 {
-            let rr = redraw_uu(&ds, &truth, 2026, run, Some(&fault)).unwrap();
+            let rr = redraw_uu(&ds, &truth, 2026, run, std::slice::from_ref(&fault)).unwrap();
             late.extend(
                 rr.iter()
                     .filter(|r| r.uav == 2 && (2750..3000).contains(&r.epoch))
@@ -587,7 +688,7 @@ mod tests {
         let fm = late.iter().sum::<f64>() / late.len() as f64;
         assert!((fm - 3.0).abs() < 0.75, "fault mean {fm}");
         // Without the fault the window is clean.
-        let nf = redraw_uu(&ds, &truth, 2026, 1, None).unwrap();
+        let nf = redraw_uu(&ds, &truth, 2026, 1, &[]).unwrap();
         for (a, b) in nf.iter().zip(&r1) {
             if !(a.uav == 2 && (2500..3000).contains(&a.epoch)) {
                 assert_eq!(a, b);
@@ -601,14 +702,95 @@ mod tests {
         // and with the same key reproduces the simulator's values.
         let ds = simulate(Scenario::Exp3, 77, 4, 600).unwrap();
         let truth = ds.truth.clone().unwrap();
-        let r = redraw_uu(&ds, &truth, 77, 4, None).unwrap();
+        let r = redraw_uu(&ds, &truth, 77, 4, &[]).unwrap();
         assert_eq!(r, ds.uu);
-        let r2 = redraw_uu(&ds, &truth, 77, 5, None).unwrap();
+        let r2 = redraw_uu(&ds, &truth, 77, 5, &[]).unwrap();
         assert_ne!(r2, ds.uu);
         // Missing truth is an error, not a panic.
         assert!(matches!(
-            redraw_uu(&ds, &truth[..30], 77, 4, None),
+            redraw_uu(&ds, &truth[..30], 77, 4, &[]),
             Err(SimError::Redraw(_))
         ));
+    }
+
+    /// The combined redraw equals the simulator's own U-U rows when the
+    /// seed and run are the simulator's (same addressed draws, both faults).
+    #[test]
+    fn redraw_with_every_fault_window_matches_the_simulator() {
+        let ds = simulate(Scenario::Exp1Faults, 5, 3, 3600).unwrap();
+        let rows = redraw_all(&ds, 5, 3).unwrap();
+        assert_eq!(rows.len(), ds.uu.len());
+        assert!(rows.iter().zip(&ds.uu).all(|(a, b)| a == b));
+    }
+
+    /// The redraw regenerates exactly the U-U faults a dataset declares:
+    /// every fault family and its twins reproduce, and the dataset's faults,
+    /// not its period names, decide.
+    #[test]
+    fn redraw_regenerates_the_declared_faults() {
+        use crate::sim::observe::{Twin, simulate_with};
+        for sc in Scenario::FAULT_FAMILIES {
+            for twin in [Twin::Faulted, Twin::NoFaults, Twin::DropFaulty] {
+                let cfg = SimConfig {
+                    twin,
+                    ..SimConfig::default()
+                };
+                let ds = simulate_with(&cfg, sc, 9, 2, 3300).unwrap();
+                assert_eq!(redraw_all(&ds, 9, 2).unwrap(), ds.uu, "{sc} {twin:?}");
+                let uu_declared = sc
+                    .faults(FaultModel::default())
+                    .into_iter()
+                    .filter(|f| matches!(f.target, FaultTarget::Uu { .. }))
+                    .count();
+                let want = if twin == Twin::Faulted {
+                    uu_declared
+                } else {
+                    0
+                };
+                assert_eq!(uu_faults(&ds).len(), want, "{sc} {twin:?}");
+            }
+        }
+        // exp1-faults with its declarations removed: the period names alone
+        // inject nothing (the rows are exp1's).
+        let mut ds = simulate(Scenario::Exp1Faults, 5, 3, 1600).unwrap();
+        ds.meta.faults.clear();
+        ds.meta.format_version = 1;
+        let e1 = simulate(Scenario::Exp1, 5, 3, 1600).unwrap();
+        assert_eq!(redraw_all(&ds, 5, 3).unwrap(), e1.uu);
+        // A recorded U-U fault cannot be redrawn; no truth is an error.
+        let mut rec = replay_uu_fault();
+        rec.kind = FaultKind::Recorded;
+        ds.meta.faults = vec![rec];
+        assert!(matches!(redraw_all(&ds, 5, 3), Err(SimError::Redraw(_))));
+        ds.truth = None;
+        assert!(matches!(redraw_all(&ds, 5, 3), Err(SimError::Redraw(_))));
+    }
+
+    #[test]
+    fn replay_declares_its_faults() {
+        let ds = replay();
+        assert_eq!(ds.meta.format_version, 2);
+        let recorded = |station| Fault {
+            target: FaultTarget::Ub { uav: 0, station },
+            epochs: vec![[1200, 1300]],
+            kind: FaultKind::Recorded,
+            status: FaultStatus::Injected,
+        };
+        assert_eq!(
+            ds.meta.faults,
+            vec![recorded(1), recorded(5), replay_uu_fault()]
+        );
+        assert_eq!(uu_faults(&ds), vec![replay_uu_fault()]);
+        // Run 0 of the redraw is the dataset's own U-U rows.
+        assert_eq!(redraw_all(&ds, 2026, 0).unwrap(), ds.uu);
+        // Without the U-U fault the replay declares the anomaly only.
+        let clean = replay_dataset(&ReplayConfig {
+            uu_fault: None,
+            epochs: 1400,
+            ..ReplayConfig::default()
+        })
+        .unwrap();
+        assert_eq!(clean.meta.faults, vec![recorded(1), recorded(5)]);
+        assert!(uu_faults(&clean).is_empty());
     }
 }

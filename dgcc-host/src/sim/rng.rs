@@ -61,6 +61,23 @@ pub enum Stream {
     Coverage = 17,
     /// Replay: multipath anomaly parameters, `epoch` 0, `link` = station id.
     Anomaly = 18,
+    /// NLOS fault bias phases on a U-B range, `epoch` = component index,
+    /// `link` = station id.
+    UbNlosPhase = 19,
+    /// NLOS fault spike decision on a U-B range, `link` = station id.
+    UbNlosSpike = 20,
+    /// NLOS fault bias phases on a U-U range, `epoch` = component index,
+    /// `link` = peer id.
+    UuNlosPhase = 21,
+    /// NLOS fault spike decision on a U-U range, `link` = peer id.
+    UuNlosSpike = 22,
+    /// Flaky fault block decision on a U-B range, `epoch` = the block's first
+    /// epoch, `link` = station id.
+    UbFlaky = 23,
+    /// Flaky fault block decision on a U-U link, `epoch` = the block's first
+    /// epoch, `uav` = the lower and `link` = the higher id of the link (both
+    /// copies of a link share it).
+    UuFlaky = 24,
 }
 
 /// A source of addressed draws for one `(domain, seed, run)` key and one stream.
