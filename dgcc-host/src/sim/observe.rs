@@ -83,9 +83,11 @@ pub const MULTI_UU_WINDOW: [u32; 2] = [2500, 3000];
 
 /// faults-nlos: the UAV with the NLOS episode (UAV2, uav 1).
 pub const NLOS_UAV: usize = 1;
-/// faults-nlos: the station of the NLOS episode: BS5, the station farthest
-/// from the search pattern (about 33 km east of BS0) and so the one seen at
-/// the lowest elevation, where NLOS and multipath are most likely.
+/// faults-nlos: the station of the NLOS episode: BS5 (33 km east of BS0),
+/// a station no other family faults. On the paper route of spec §9
+/// [revised] (search pattern inside the hull of BS0-BS3) it is the station
+/// farthest from UAV2 in [`NLOS_WINDOW`] (about 47 km) and the lowest
+/// (about 5.5 deg elevation), where NLOS and multipath are most plausible.
 pub const NLOS_STATION: usize = 5;
 /// faults-nlos: window of the NLOS episode (`f-nlos`), half-open epochs
 /// (80 s: a long episode).

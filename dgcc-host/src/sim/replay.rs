@@ -776,10 +776,15 @@ mod tests {
             kind: FaultKind::Recorded,
             status: FaultStatus::Injected,
         };
-        assert_eq!(
-            ds.meta.faults,
-            vec![recorded(1), recorded(5), replay_uu_fault()]
-        );
+        let anomaly: Vec<Fault> = Anomaly::default()
+            .stations
+            .iter()
+            .map(|&s| recorded(s))
+            .collect();
+        assert_eq!(anomaly.len(), 2);
+        let mut all = anomaly.clone();
+        all.push(replay_uu_fault());
+        assert_eq!(ds.meta.faults, all);
         assert_eq!(uu_faults(&ds), vec![replay_uu_fault()]);
         // Run 0 of the redraw is the dataset's own U-U rows.
         assert_eq!(redraw_all(&ds, 2026, 0).unwrap(), ds.uu);
@@ -790,7 +795,7 @@ mod tests {
             ..ReplayConfig::default()
         })
         .unwrap();
-        assert_eq!(clean.meta.faults, vec![recorded(1), recorded(5)]);
+        assert_eq!(clean.meta.faults, anomaly);
         assert!(uu_faults(&clean).is_empty());
     }
 }
