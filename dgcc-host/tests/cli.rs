@@ -316,6 +316,9 @@ fn small_reproduce_writes_its_files() {
         "exp1-faults/consistency.csv",
         "exp1-faults/fault_cost.csv",
         "exp1-faults/fault_cost.md",
+        "faults-ref/fault_cost.csv",
+        "faults-multi/fault_cost.csv",
+        "faults-nlos/fault_cost.md",
     ] {
         let p = o.join(f);
         assert!(
@@ -330,12 +333,13 @@ fn small_reproduce_writes_its_files() {
             .any(|l| l.starts_with("dgcc-akf,all,post-convergence,")),
         "{c}"
     );
-    // Not a terminal: one progress line per finished task (4 + exp1-faults + its two twins).
+    // Not a terminal: one progress line per finished task (4 scenarios, the
+    // 4 fault families, and each family's two twins).
     let err = String::from_utf8_lossy(&out.stderr);
     let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("dgcc: [")).collect();
-    assert_eq!(lines.len(), 7, "{err}");
+    assert_eq!(lines.len(), 16, "{err}");
     assert!(
-        lines[6].starts_with("dgcc: [7/7] exp1-faults-clairvoyant: 1 variant x 3 runs done in "),
+        lines[15].starts_with("dgcc: [16/16] faults-nlos-clairvoyant: 1 variant x 3 runs done in "),
         "{err}"
     );
     let _ = fs::remove_dir_all(&o);
@@ -415,17 +419,18 @@ fn run_with_twins_writes_the_fault_cost() {
         "algo,uav,period,mean_m,twin_dekf_mean_m,fault_cost,clairvoyant_dekf_mean_m,clairvoyant_cost"
     );
     let rows = csv_rows(&out.join("fault_cost.csv"));
-    assert_eq!(rows.len(), 2, "{rows:?}");
+    // Fault periods are evaluated for every UAV (0-2) and the swarm ("all").
+    assert_eq!(rows.len(), 8, "{rows:?}");
     // The twins on their own.
     let (ot, oc) = (base.join("out-twin"), base.join("out-clair"));
     run(&t, "d-ekf", &ot, &[]);
     run(&c, "d-ekf", &oc, &[]);
-    let twin = summary_mean(&ot.join("summary.csv"), "d-ekf", "2", "uu-fault");
-    let clair = summary_mean(&oc.join("summary.csv"), "d-ekf", "2", "uu-fault");
     for r in &rows {
-        assert_eq!((r[1].as_str(), r[2].as_str()), ("2", "uu-fault"), "{r:?}");
+        assert_eq!(r[2], "uu-fault", "{r:?}");
+        let twin = summary_mean(&ot.join("summary.csv"), "d-ekf", &r[1], "uu-fault");
+        let clair = summary_mean(&oc.join("summary.csv"), "d-ekf", &r[1], "uu-fault");
         let v: Vec<f64> = r[3..].iter().map(|x| x.parse().unwrap()).collect();
-        let mean = summary_mean(&out.join("summary.csv"), &r[0], "2", "uu-fault");
+        let mean = summary_mean(&out.join("summary.csv"), &r[0], &r[1], "uu-fault");
         assert!((v[0] - mean).abs() < 1e-6, "{r:?} vs {mean}");
         assert!((v[1] - twin).abs() < 1e-6, "{r:?} vs {twin}");
         assert!((v[3] - clair).abs() < 1e-6, "{r:?} vs {clair}");
@@ -433,10 +438,16 @@ fn run_with_twins_writes_the_fault_cost() {
         assert!((v[4] - v[3] / v[1]).abs() < 1e-5, "{r:?}");
     }
     // The fault hurts D-EKF: its faulted mean is above the twin's.
-    let dekf = rows.iter().find(|r| r[0] == "d-ekf").unwrap();
+    let dekf = rows
+        .iter()
+        .find(|r| r[0] == "d-ekf" && r[1] == "2")
+        .unwrap();
     assert!(dekf[5].parse::<f64>().unwrap() > 1.0, "{dekf:?}");
     let md = fs::read_to_string(out.join("fault_cost.md")).unwrap();
-    assert!(md.contains("| algorithm | uu-fault, UAV3 |"), "{md}");
+    assert!(
+        md.contains("| algorithm | uu-fault, UAV1 | uu-fault, UAV2 | uu-fault, UAV3 |"),
+        "{md}"
+    );
     assert!(md.contains("| clairvoyant d-ekf |"), "{md}");
     let cons = csv_rows(&out.join("consistency.csv"));
     assert!(
@@ -470,4 +481,78 @@ fn run_with_twins_writes_the_fault_cost() {
             .success()
     );
     let _ = fs::remove_dir_all(&base);
+}
+
+#[test]
+fn simulate_writes_a_fault_family_and_its_twins() {
+    let read = |d: &Path| dgcc_host::dataset::read_dataset(d).unwrap();
+    let mut sets = Vec::new();
+    for flag in [None, Some("--no-faults"), Some("--drop-faulty")] {
+        let d = tmp(&format!("family-{}", flag.unwrap_or("faulted")));
+        let mut args = vec![
+            "simulate",
+            "--scenario",
+            "faults-multi",
+            "--seed",
+            "3",
+            "--epochs",
+            "1100",
+            "--out",
+            d.to_str().unwrap(),
+        ];
+        args.extend(flag);
+        let out = dgcc(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let toml = fs::read_to_string(d.join("dataset.toml")).unwrap();
+        let status = match flag {
+            None => "injected",
+            Some("--no-faults") => "absent",
+            _ => "dropped",
+        };
+        assert_eq!(toml.matches("[[fault]]").count(), 3, "{toml}");
+        assert_eq!(
+            toml.matches(&format!("status = \"{status}\"")).count(),
+            3,
+            "{toml}"
+        );
+        assert!(toml.starts_with("format_version = 2\n"), "{toml}");
+        sets.push(read(&d));
+        let _ = fs::remove_dir_all(&d);
+    }
+    // Epochs 1000..1100 of the +12/+18 m steps on UAV1-BS1/BS2: 200 rows.
+    let (f, n, c) = (&sets[0], &sets[1], &sets[2]);
+    let differ = f.ub.iter().zip(&n.ub).filter(|(a, b)| a != b).count();
+    assert_eq!(differ, 200);
+    assert_eq!(c.ub.len(), f.ub.len() - 200);
+    assert_eq!(f.uu, n.uu);
+    // The flags exclude each other, and need a scenario with faults.
+    let o = tmp("family-bad");
+    let o = o.to_str().unwrap();
+    for args in [
+        &["simulate", "--scenario", "exp1", "--no-faults", "--out", o][..],
+        &[
+            "simulate",
+            "--scenario",
+            "exp2",
+            "--drop-faulty",
+            "--out",
+            o,
+        ][..],
+        &[
+            "simulate",
+            "--scenario",
+            "faults-ref",
+            "--no-faults",
+            "--drop-faulty",
+            "--out",
+            o,
+        ][..],
+        &["simulate", "--scenario", "faults-none", "--out", o][..],
+    ] {
+        assert_one_line_error(&dgcc(args));
+    }
 }
