@@ -18,9 +18,12 @@ use crate::montecarlo::{
     self, Acc, Grid, McOptions, SummaryRow, Task, Variant, cells, eval_periods,
 };
 use crate::report;
-use crate::sim::observe::{FaultModel, Scenario, SimConfig, UuFault, simulate, simulate_on_truth};
+use crate::sim::observe::{
+    FaultModel, Scenario, SimConfig, UuFault, simulate_on_truth, simulate_with,
+};
 use crate::sim::replay::redraw_uu;
-use crate::sim::trajectory::{self, RoutePlan};
+use crate::sim::trajectory::{self, Route, RoutePlan};
+use crate::sim::visibility::{self, Visibility};
 
 /// DGCC-AKF host harness: simulate the paper's scenarios, run the eight
 /// filters on FORMATS.md datasets, reproduce the paper's Tables 4-5 and
@@ -67,6 +70,9 @@ pub struct SimulateArgs {
     /// Epochs at 10 Hz.
     #[arg(long, default_value_t = trajectory::DEFAULT_EPOCHS)]
     pub epochs: u32,
+    /// Route: paper (over the network, spec §9) or east (weak geometry).
+    #[arg(long, default_value_t = Route::Paper)]
+    pub route: Route,
     /// Output dataset directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -214,6 +220,9 @@ pub struct ReproduceArgs {
     /// Skip the figures.
     #[arg(long)]
     pub no_plots: bool,
+    /// Route: paper (over the network, spec §9) or east (weak geometry).
+    #[arg(long, default_value_t = Route::Paper)]
+    pub route: Route,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -239,6 +248,9 @@ pub struct SweepArgs {
     /// Skip the figure.
     #[arg(long)]
     pub no_plots: bool,
+    /// Route: paper (over the network, spec §9) or east (weak geometry).
+    #[arg(long, default_value_t = Route::Paper)]
+    pub route: Route,
 }
 
 /// Runs the parsed command.
@@ -267,11 +279,16 @@ fn scenario(name: &str) -> Result<Scenario, String> {
 
 fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     let sc = scenario(&a.scenario)?;
-    let ds = simulate(sc, a.seed, a.run, a.epochs).map_err(|e| e.to_string())?;
+    let cfg = SimConfig {
+        route: a.route,
+        ..SimConfig::default()
+    };
+    let ds = simulate_with(&cfg, sc, a.seed, a.run, a.epochs).map_err(|e| e.to_string())?;
     write_dataset(&ds, &a.out).map_err(|e| e.to_string())?;
     println!(
-        "dgcc: wrote {} (seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods) to {}",
+        "dgcc: wrote {} (route {}, seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods) to {}",
         sc.name(),
+        a.route,
         a.seed,
         a.run,
         a.epochs,
@@ -280,6 +297,10 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
         ds.meta.periods.len(),
         a.out.display()
     );
+    match Visibility::post_convergence(&ds) {
+        Ok(v) => print!("{v}"),
+        Err(e) => println!("dgcc: no visibility histogram: {e}"),
+    }
     Ok(())
 }
 
@@ -558,7 +579,12 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let params = a.params.params(trajectory::RATE_HZ)?;
     make_dir(&a.out)?;
     let t0 = Instant::now();
-    let truth = trajectory::generate(&RoutePlan::paper(), a.epochs).map_err(|e| e.to_string())?;
+    let truth =
+        trajectory::generate(&RoutePlan::of(a.route), a.epochs).map_err(|e| e.to_string())?;
+    let vis = visibility::scenarios(&truth, a.seed)
+        .map(|v| visibility::report_md(&v, a.route.name()))
+        .map_err(|e| e.to_string())?;
+    write_file(&a.out.join("visibility.md"), &vis)?;
     let mut tasks = Vec::new();
     for sc in [
         Scenario::Exp1,
@@ -612,7 +638,7 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let wall = t0.elapsed().as_secs_f64();
     let timing = format!("{timing}\nTotal with statistics, files and figures: {wall:.1} s.\n");
     write_file(&a.out.join("timing.md"), &timing)?;
-    println!("{t4}\n{t5}\n{timing}");
+    println!("{t4}\n{t5}\n{vis}\n{timing}");
     println!("dgcc: wrote {}", a.out.display());
     Ok(())
 }
@@ -666,7 +692,8 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
     }
     make_dir(&a.out)?;
     let t0 = Instant::now();
-    let truth = trajectory::generate(&RoutePlan::paper(), a.epochs).map_err(|e| e.to_string())?;
+    let truth =
+        trajectory::generate(&RoutePlan::of(a.route), a.epochs).map_err(|e| e.to_string())?;
     let sv = sweep_variants();
     let task = scenario_task(
         Scenario::Exp1Faults,
@@ -778,6 +805,7 @@ fn sweep_md(points: &[crate::plots::SweepPoint], mc: u32, epochs: u32) -> String
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::observe::simulate;
 
     #[test]
     fn algo_lists() {

@@ -2,7 +2,8 @@
 //! site ([`site`]), the three fixed-wing routes ([`trajectory`]), the range
 //! observations of the scenarios with fault injection and Monte Carlo noise
 //! ([`observe`]), and the semi-physical replay with its Monte Carlo redraw of
-//! the U-U rows ([`replay`]).
+//! the U-U rows ([`replay`]), and what a dataset lets the filters see per
+//! UAV-epoch ([`visibility`]).
 //!
 //! Every random draw is addressed by `(seed, run, stream, epoch, uav, link)`
 //! ([`rng`]), so a run is reproducible, independent of thread count, and run
@@ -13,6 +14,7 @@ pub mod replay;
 pub mod rng;
 pub mod site;
 pub mod trajectory;
+pub mod visibility;
 
 /// Errors of the simulator's public API.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -29,6 +31,9 @@ pub enum SimError {
     /// An unknown scenario name.
     #[error("unknown scenario {0:?} (expected exp1, exp2, exp3, exp4 or exp1-faults)")]
     UnknownScenario(String),
+    /// An unknown route name.
+    #[error("unknown route {0:?} (expected paper or east)")]
+    UnknownRoute(String),
     /// A dataset row the redraw cannot regenerate.
     #[error("cannot redraw: {0}")]
     Redraw(String),

@@ -29,7 +29,7 @@ use crate::dataset::{Dataset, Kinematic, Meta, Period, Site, TruthRow, UbRow, Uu
 use super::SimError;
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::site::{distance, elevation, paper_site, subset};
-use super::trajectory::{self, RATE_HZ, RoutePlan};
+use super::trajectory::{self, RATE_HZ, Route, RoutePlan};
 
 /// The UAV (0-based; "UAV3" in the paper) whose observations the faults hit.
 pub const FAULT_UAV: usize = 2;
@@ -280,6 +280,8 @@ pub struct SimConfig {
     pub sigma_v0_mps: f64,
     /// Faulted data, its fault-free twin, or its clairvoyant twin.
     pub twin: Twin,
+    /// The route [`simulate_with`] flies (default [`Route::Paper`]).
+    pub route: Route,
 }
 
 impl Default for SimConfig {
@@ -293,6 +295,7 @@ impl Default for SimConfig {
             sigma_p0_m: 10.0,
             sigma_v0_mps: 5.0,
             twin: Twin::Faulted,
+            route: Route::Paper,
         }
     }
 }
@@ -502,7 +505,12 @@ pub fn uu_rows(
                 if scenario.has_loss() && loss.uniform(k, i, j) < cfg.loss_prob {
                     continue;
                 }
-                if drop && faults.uu.iter().any(|f| f.uav == i && in_window(k, f.window)) {
+                if drop
+                    && faults
+                        .uu
+                        .iter()
+                        .any(|f| f.uav == i && in_window(k, f.window))
+                {
                     continue;
                 }
                 let d = distance(&a.state.pos, &b.state.pos);
@@ -605,7 +613,7 @@ pub fn periods(scenario: Scenario, epochs: u32) -> Vec<Period> {
 
 /// Monte Carlo run `run` of `scenario` with the spec's parameters over
 /// `epochs` epochs (spec §9 wants at least 4000; [`trajectory::DEFAULT_EPOCHS`]
-/// is 4200) of the paper route: name = scenario name, 10 Hz, 3 UAVs,
+/// is 4200) of the paper route ([`RoutePlan::paper`]): name = scenario name, 10 Hz, 3 UAVs,
 /// `t_s = epoch / 10`, with `init` and `truth`.
 ///
 /// Errors: `epochs` outside `1..=MAX_EPOCHS`.
@@ -613,7 +621,7 @@ pub fn simulate(scenario: Scenario, seed: u64, run: u32, epochs: u32) -> Result<
     simulate_with(&SimConfig::default(), scenario, seed, run, epochs)
 }
 
-/// [`simulate`] with explicit parameters.
+/// [`simulate`] with explicit parameters, on the route `cfg.route`.
 pub fn simulate_with(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -621,7 +629,7 @@ pub fn simulate_with(
     run: u32,
     epochs: u32,
 ) -> Result<Dataset, SimError> {
-    let truth = trajectory::generate(&RoutePlan::paper(), epochs)?;
+    let truth = trajectory::generate(&RoutePlan::of(cfg.route), epochs)?;
     simulate_on_truth(cfg, scenario, truth, seed, run)
 }
 

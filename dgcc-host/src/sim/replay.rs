@@ -5,23 +5,28 @@
 //!
 //! Stands in for a recording (the authors' flight data are not public):
 //!
-//! * trajectories: [`RoutePlan::replay`], the paper's kind of route with a
-//!   fixed-seed wobble, entering 41-45 km east of BS0;
+//! * trajectories: [`RoutePlan::replay`], the paper route with its entry
+//!   17.7 km further out, 42.6-44.2 km north-west of BS0 (a 253 s inbound
+//!   towards the hull's corner at BS2), and a fixed-seed wobble; from about
+//!   270 s on its search pattern lies over the network as the paper
+//!   route's (inside the hull of BS0-BS3, BS0-BS3 above 10 deg);
 //! * U-B ranges (the "recorded" part, fixed seed, the same in every Monte
 //!   Carlo run): a station is receivable only within `r_max_m` (44 km) slant
 //!   range, with intermittent dropouts in the outer `edge_band_m` (8 km) of
 //!   coverage: a two-state (received / faded) process per UAV-station link
 //!   that each epoch, with probability `switch_prob`, redraws its state as
 //!   "received" with probability `(r_max - r) / edge_band` (clipped to
-//!   [0, 1]); so in the first 200 s, when the formation is far east, 2-4
-//!   stations are visible (BS1, BS5 steadily, BS0, BS4 and late BS2 coming
-//!   and going: 94 % of the UAV-epochs) and the visible set switches, and
-//!   from about 280 s on 5-6 are;
+//!   [0, 1]); so in the first 200 s, when the formation is far north-west,
+//!   few stations are visible and the visible set switches: BS2 steadily,
+//!   BS0 and BS1 coming and going until about 90 s, BS3 until about 150 s,
+//!   BS4 and BS5 never (mostly 1-3 stations in the first 100 s; 2-4 in
+//!   86 % of the UAV-epochs); BS0-BS3 are steady from 160 s, BS4 joins from
+//!   220 s (steadily from 330 s), BS5 stays beyond 44 km;
 //!   ranges are the true range + N(0, 2 m^2), plus the natural anomaly: on
 //!   UAV1 (uav 0) in [1200, 1300) a multipath-like bias of 24-35 m
 //!   (`base + amp * sin^2(pi w / W + phase)`, a phase per station) on its
-//!   ranges to the anomaly stations (BS1 and BS5, the stations that see it
-//!   then);
+//!   ranges to the anomaly stations (BS1 and BS2, non-reference stations
+//!   that see it steadily then);
 //! * U-U rows: every ordered pair at every epoch, simulated as in
 //!   [`super::observe`] with the U-U fault on UAV3 (uav 2) in [2500, 3000);
 //!   they are exactly `redraw_uu(ds, truth, recording_seed, 0, Some(fault))`;
@@ -32,9 +37,9 @@
 //!   the recording seed, so every Monte Carlo run starts alike (S-EKF is the
 //!   same in every run, spec §9). Without it the harness would use the
 //!   least-squares start of spec §9, which needs fixes from >= 4 stations:
-//!   seen from 25-40 km outside the network, 4 stations give a
-//!   near-singular single-epoch geometry (cond(J^T J) ~ 1e5) and the fixes
-//!   fail, so that start comes only late in the first 200 s, leaving the
+//!   4 are received steadily only from about 160 s on, and seen from
+//!   25-40 km outside the network their single-epoch geometry is poor, so
+//!   that start would come late in the first 200 s, leaving the
 //!   `first-200s` period almost unfiltered.
 //!
 //! # The Monte Carlo redraw ([`redraw_uu`])
@@ -110,7 +115,7 @@ impl Default for Anomaly {
         Self {
             uav: 0,
             window: REPLAY_ANOMALY_WINDOW,
-            stations: vec![1, 5],
+            stations: vec![1, 2],
             base_m: 24.0,
             amp_m: 11.0,
         }
@@ -390,7 +395,8 @@ mod tests {
     use crate::sim::observe::tests::check_invariants;
     use crate::sim::observe::{Scenario, simulate};
     use crate::sim::site::STATIONS_ENU;
-    use crate::sim::trajectory::tests::envelope;
+    use crate::sim::trajectory::tests::{envelope, over_network};
+    use crate::sim::visibility::Visibility;
     use std::collections::BTreeSet;
 
     fn replay() -> Dataset {
@@ -501,6 +507,47 @@ mod tests {
         }
     }
 
+    /// The first 200 s are sparse (far from most stations: few rows, and
+    /// few stations above 10 deg), then the search pattern lies over the
+    /// network as the paper route's: inside the hull of BS0-BS3 with >= 4
+    /// stations above 10 deg.
+    #[test]
+    fn replay_is_sparse_first_then_over_the_network() {
+        let ds = replay();
+        let first =
+            Visibility::of(&crate::fixtures::slice(&ds, [0, FIRST_200S_END]), 0, 10.0).unwrap();
+        let later = Visibility::of(&ds, 3000, 10.0).unwrap();
+        eprintln!("first 200 s: {first}after 300 s: {later}");
+        let plan = RoutePlan::replay(ReplayConfig::default().recording_seed);
+        let truth = ds.truth.as_ref().unwrap();
+        let ends: [u32; UAVS] =
+            std::array::from_fn(|i| (plan.inbound_end_s(i) * RATE_HZ).ceil() as u32);
+        let (margin, frac) = over_network(truth, ends);
+        let (margin_p, frac_p) = over_network(truth, [3000; UAVS]);
+        eprintln!(
+            "from the inbound end (epoch {}): hull margin {margin:.0} m, >= 4 above 10 deg {frac:.4}; \
+             from 300 s: {margin_p:.0} m, {frac_p:.4}",
+            plan.inbound_end_epoch()
+        );
+        // First 200 s: no UAV-epoch with 4 stations above 10 deg (BS2 alone
+        // for 95 %), and fewer than 3 single differences in half of them.
+        assert_eq!(first.stations.fraction_at_least(4), 0.0);
+        assert!(first.stations.mean() < 1.1, "{first}");
+        assert!(
+            first.single_differences.fraction_at_least(3) < 0.6,
+            "{first}"
+        );
+        assert!(first.single_differences.counts[0] > 500, "{first}");
+        // From 300 s on: inside the hull, BS0-BS3 above 10 deg, >= 3 single
+        // differences, in every UAV-epoch.
+        assert!(margin_p > 100.0 && frac_p == 1.0, "{margin_p} {frac_p}");
+        assert_eq!(later.stations.fraction_at_least(4), 1.0);
+        assert_eq!(later.single_differences.fraction_at_least(3), 1.0);
+        // The transit from the inbound's end (the hull's corner at BS2) to
+        // the pattern is the only weak part after the first 200 s.
+        assert!(frac > 0.75 && margin > -500.0, "{frac} {margin}");
+    }
+
     #[test]
     fn replay_anomaly_exceeds_20_m() {
         let ds = replay();
@@ -516,11 +563,13 @@ mod tests {
             .ub
             .iter()
             .filter(|r| {
-                r.uav == 0 && (1200..1300).contains(&r.epoch) && [1, 5].contains(&r.station)
+                r.uav == 0
+                    && (1200..1300).contains(&r.epoch)
+                    && Anomaly::default().stations.contains(&r.station)
             })
             .map(err)
             .collect();
-        // BS1 and BS5 both see UAV1 throughout the window.
+        // BS1 and BS2 both see UAV1 throughout the window.
         assert_eq!(anomalous.len(), 200);
         let above = anomalous.iter().filter(|e| **e > 20.0).count();
         let mean = anomalous.iter().sum::<f64>() / anomalous.len() as f64;

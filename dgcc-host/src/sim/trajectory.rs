@@ -1,6 +1,8 @@
 //! Fixed-wing routes of spec §9: three UAVs at 85-95 m/s, about 4500 m,
 //! 10 Hz, entering from the periphery inward, then a search pattern of
-//! coordinated turns.
+//! coordinated turns. Two named routes ([`Route`]): `paper`, the revised
+//! route whose pattern lies over the network (inside the hull of BS0-BS3,
+//! >= 4 stations above 10 deg), and `east`, the earlier route beside it.
 //!
 //! # Kinematic model
 //!
@@ -23,12 +25,16 @@
 //! The search pattern is a lawnmower of legs along the first search heading
 //! and its reciprocal, joined by 180 deg turns that step sideways by one turn
 //! diameter; after `strips` turns the sweep reverses direction, so the
-//! pattern stays over the site for any epoch count.
+//! pattern stays over its area for any epoch count. The first leg may be
+//! longer than the others (`first_leg_s`): the later legs then cover its
+//! last `leg_s`.
 //!
 //! Trajectories do not depend on any Monte Carlo seed; the replay preset
 //! adds a fixed-seed wobble ([`Wobble`]).
 
 use std::f64::consts::PI;
+use std::fmt;
+use std::str::FromStr;
 
 use crate::dataset::{Kinematic, TruthRow};
 
@@ -106,7 +112,12 @@ pub struct RoutePlan {
     /// Signed heading change of the turn onto the first search leg, degrees
     /// (positive: right turn).
     pub first_turn_deg: f64,
-    /// Duration of each straight search leg, seconds.
+    /// Duration of the first straight search leg, seconds (>= `leg_s`; equal
+    /// to it for a plain lawnmower; longer when the first leg also carries
+    /// the formation from the inbound's end into the search area: the later
+    /// legs then cover only its last `leg_s`).
+    pub first_leg_s: f64,
+    /// Duration of every later straight search leg, seconds.
     pub leg_s: f64,
     /// Direction of the first 180 deg turn: +1 right, -1 left.
     pub first_sweep_sign: f64,
@@ -136,11 +147,125 @@ pub struct RoutePlan {
     pub wobble: Option<Wobble>,
 }
 
+/// The named routes of the simulated scenarios.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Route {
+    /// The revised route of spec §9 ([`RoutePlan::paper`]): a search
+    /// pattern over the network, as the paper's.
+    #[default]
+    Paper,
+    /// The earlier eastern route ([`RoutePlan::east`]): a search pattern
+    /// 10-25 km east of BS0, outside the BS0-BS3 hull, for studies of weak
+    /// geometry.
+    East,
+}
+
+impl Route {
+    /// Every route.
+    pub const ALL: [Route; 2] = [Route::Paper, Route::East];
+
+    /// The name: `paper` or `east`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Route::Paper => "paper",
+            Route::East => "east",
+        }
+    }
+
+    /// The route of a name (case-insensitive).
+    pub fn from_name(name: &str) -> Result<Self, SimError> {
+        Route::ALL
+            .into_iter()
+            .find(|r| r.name().eq_ignore_ascii_case(name))
+            .ok_or_else(|| SimError::UnknownRoute(name.into()))
+    }
+}
+
+impl fmt::Display for Route {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Route {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, SimError> {
+        Route::from_name(s)
+    }
+}
+
 impl RoutePlan {
-    /// The route of the simulated scenarios (Exp. 1-4): entry 32-35 km ENE of
-    /// BS0 heading south-west, 90 s inbound, then north-south search legs of
-    /// 40 s stepping west, peak bank 27 deg.
+    /// The plan of a named route.
+    pub fn of(route: Route) -> Self {
+        match route {
+            Route::Paper => Self::paper(),
+            Route::East => Self::east(),
+        }
+    }
+
+    /// The route of the simulated scenarios (Exp. 1-4), spec §9 revised:
+    /// a search pattern over the network.
+    ///
+    /// * Entry 25.0-26.4 km (slant range) north-west of BS0, beyond BS2,
+    ///   in a formation of 1.6-2.6 km; inbound heading 147.4 deg (towards
+    ///   BS0) at 87.5-94.5 m/s (fastest on the inbound), ending at 57.8-59.8 s
+    ///   (epoch < 600) inside the hull of BS0-BS3, in its corner at BS2.
+    /// * A right turn of 54 deg onto 201.4 deg, along the hull's western edge
+    ///   BS2-BS3 towards BS3, for 93 s: the formation leaves the corner at
+    ///   BS2, where only BS0-BS2 are above 10 deg, within 20-40 s.
+    /// * A lawnmower over the last 43 s of that leg: legs of 43 s along
+    ///   201.4 / 21.4 deg, each 180 deg left turn (peak bank 27 deg) stepping
+    ///   3.2 km east-south-east, reversing after 2 turns; 11 km by 9 km, in
+    ///   the west of the hull (about 8-16 km west and 1-12 km north of BS0),
+    ///   where BS0-BS3 are all above 10 deg.
+    /// * Altitudes 4545-4575 m (+-12-15 m): the upper end of "about 4500 m"
+    ///   widens the region with 4 stations above 10 deg.
+    ///
+    /// Why these numbers: a 10 deg mask at ~4500 m reaches ~25 km; the
+    /// points of the hull with >= 4 stations above it lie within 18.8 km of
+    /// BS0, an entry >= 25 km out and an inbound of < 60 s end >= 19 km out,
+    /// and of the hull only its corners at BS2 and BS3 reach that far; from
+    /// the corner at BS2 the 4-station region is 1-4 km away, from BS3 5 km.
+    /// So, from the inbound's end on, every UAV-epoch is inside the hull
+    /// (margin >= 88 m), and >= 4 stations are above 10 deg in 90.6 % of
+    /// the UAV-epochs of 4200 epochs and in 98.2 % of 20000; the rest is
+    /// the first 20-40 s after the inbound.
     pub fn paper() -> Self {
+        Self {
+            entry: [
+                [-15_380.0, 19_280.0, 4_560.0],
+                [-13_470.0, 20_660.0, 4_575.0],
+                [-15_090.0, 21_110.0, 4_545.0],
+            ],
+            heading0_deg: 147.4,
+            inbound_s: 57.8,
+            first_turn_deg: 54.0,
+            first_leg_s: 93.0,
+            leg_s: 43.0,
+            first_sweep_sign: -1.0,
+            strips: 2,
+            bank_peak_deg: 27.0,
+            ramp_s: 5.0,
+            turn_delay_s: [0.0, 1.0, 2.0],
+            speed_mean: 91.0,
+            speed_amp: 3.5,
+            speed_period_s: [140.0, 170.0, 110.0],
+            // Fastest at 30 s, in the middle of the inbound.
+            speed_phase: [0.22, 0.46, -0.14],
+            alt_amp: [15.0, 12.0, 15.0],
+            alt_period_s: [100.0, 130.0, 85.0],
+            alt_phase: [0.0, 1.5, 3.0],
+            wobble: None,
+        }
+    }
+
+    /// The earlier route of the simulated scenarios, kept for studies of
+    /// weak geometry: entry 32-35 km ENE of BS0 heading south-west, 90 s
+    /// inbound, then north-south search legs of 40 s stepping west, peak
+    /// bank 27 deg. The pattern lies 10-25 km east of BS0, outside the
+    /// BS0-BS3 hull, so every station is on one side of the formation and
+    /// under a 10 deg mask 45 % of the UAV-epochs see <= 3 stations.
+    pub fn east() -> Self {
         Self {
             entry: [
                 [30_500.0, 9_000.0, 4_500.0],
@@ -150,6 +275,7 @@ impl RoutePlan {
             heading0_deg: 230.0,
             inbound_s: 90.0,
             first_turn_deg: -50.0,
+            first_leg_s: 40.0,
             leg_s: 40.0,
             first_sweep_sign: 1.0,
             strips: 5,
@@ -167,36 +293,39 @@ impl RoutePlan {
         }
     }
 
-    /// The "recorded-style" route of the semi-physical replay: entry 41-45 km
-    /// east of BS0, beyond most stations' coverage, 330 s straight inbound
-    /// towards the middle of the site, then the search pattern; peak bank
-    /// 25 deg plus a fixed-seed wobble of at most 1.5 deg heading and
-    /// 1.5 m/s speed.
+    /// The "recorded-style" route of the semi-physical replay: the paper
+    /// route ([`RoutePlan::paper`]) with its entries moved 17.7 km back
+    /// along its inbound line (195 s at the mean speed), to 42.6-44.2 km
+    /// north-west of BS0, so that the inbound lasts 252.8 s: the first 200 s
+    /// are flown far from most stations (beyond 36 km of BS0, BS1 and BS3 at
+    /// first, of BS3 until about 100 s; BS4 and BS5 out of reach
+    /// throughout), then the search pattern lies over the network exactly as
+    /// the paper route's. The formation is 20 % wider and the speed
+    /// variation 2 m/s instead of 3.5, to make room for a fixed-seed wobble of
+    /// at most 1.5 deg heading and 1.5 m/s speed.
     pub fn replay(wobble_seed: u64) -> Self {
         Self {
             entry: [
-                [42_500.0, 5_000.0, 4_500.0],
-                [41_000.0, 7_800.0, 4_550.0],
-                [44_300.0, 2_700.0, 4_450.0],
+                [-24_940.0, 34_230.0, 4_560.0],
+                [-22_650.0, 35_890.0, 4_575.0],
+                [-24_590.0, 36_430.0, 4_545.0],
             ],
-            heading0_deg: 261.5,
-            inbound_s: 330.0,
-            first_turn_deg: -81.5,
-            leg_s: 50.0,
-            first_sweep_sign: 1.0,
-            strips: 5,
-            bank_peak_deg: 25.0,
-            ramp_s: 5.0,
-            turn_delay_s: [0.0, 3.0, 6.0],
-            speed_mean: 90.0,
-            speed_amp: 3.0,
-            speed_period_s: [150.0, 115.0, 175.0],
-            speed_phase: [1.0, 3.0, 5.0],
-            alt_amp: [30.0, 20.0, 25.0],
-            alt_period_s: [120.0, 90.0, 105.0],
-            alt_phase: [0.5, 2.5, 4.5],
+            inbound_s: 252.8,
+            speed_amp: 2.0,
             wobble: Some(Wobble::from_seed(wobble_seed, 1.5, 1.5)),
+            ..Self::paper()
         }
+    }
+
+    /// Time at which UAV `uav`'s inbound leg ends (its first turn begins), seconds.
+    pub fn inbound_end_s(&self, uav: usize) -> f64 {
+        self.inbound_s + self.turn_delay_s[uav]
+    }
+
+    /// The first epoch at which every UAV has ended its inbound leg.
+    pub fn inbound_end_epoch(&self) -> u32 {
+        let t = (0..UAVS).map(|i| self.inbound_end_s(i)).fold(0.0, f64::max);
+        (t * RATE_HZ).ceil() as u32
     }
 
     fn check(&self) -> Result<(), SimError> {
@@ -205,6 +334,7 @@ impl RoutePlan {
                 self.heading0_deg,
                 self.inbound_s,
                 self.first_turn_deg,
+                self.first_leg_s,
                 self.leg_s,
                 self.first_sweep_sign,
                 self.bank_peak_deg,
@@ -217,6 +347,7 @@ impl RoutePlan {
         let ok = finite
             && self.inbound_s >= 0.0
             && self.leg_s >= 0.0
+            && self.first_leg_s >= self.leg_s
             && self.strips >= 1
             && self.bank_peak_deg > 0.0
             && self.bank_peak_deg < 60.0
@@ -299,7 +430,8 @@ fn schedule(plan: &RoutePlan, t_end: f64) -> Vec<Turn> {
     )];
     let mut j: u64 = 0;
     while turns.last().is_some_and(|t| t.end() < t_end) {
-        let start = turns.last().map_or(0.0, |t| t.end()) + plan.leg_s;
+        let leg = if j == 0 { plan.first_leg_s } else { plan.leg_s };
+        let start = turns.last().map_or(0.0, |t| t.end()) + leg;
         let flips = j - j / u64::from(plan.strips);
         let sign =
             plan.first_sweep_sign.signum() * if flips.is_multiple_of(2) { 1.0 } else { -1.0 };
@@ -412,7 +544,7 @@ pub fn generate(plan: &RoutePlan, epochs: u32) -> Result<Vec<TruthRow>, SimError
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::sim::site::{STATIONS_ENU, distance};
+    use crate::sim::site::{STATIONS_ENU, distance, elevation};
 
     /// Measured envelope of a truth table.
     #[derive(Debug)]
@@ -469,32 +601,192 @@ pub(crate) mod tests {
             }
         }
         for i in 0..UAVS {
+            // Slant distance of the entry to BS0's antenna.
             let d = distance(&at(0, i).pos, &STATIONS_ENU[0]);
             e.entry_dist = [e.entry_dist[0].min(d), e.entry_dist[1].max(d)];
         }
         e
     }
 
-    fn check_envelope(e: &Envelope) {
+    /// The envelope of spec §9 shared by every route: 85-95 m/s, bank <= 30
+    /// deg (and > 20: the turns are real), about 4500 m, UAVs 1.5-8 km apart,
+    /// velocity the derivative of position, gentle climb rates; entry
+    /// between `entry_km` km (slant range to BS0).
+    fn check_envelope(e: &Envelope, entry_km: [f64; 2]) {
         assert!(e.speed[0] >= 85.0 && e.speed[1] <= 95.0, "{e:?}");
         assert!(e.bank_max_deg <= 30.0 && e.bank_max_deg > 20.0, "{e:?}");
         assert!(e.alt[0] > 4400.0 && e.alt[1] < 4600.0, "{e:?}");
         assert!(e.sep[0] >= 1500.0 && e.sep[1] <= 8000.0, "{e:?}");
         assert!(
-            e.entry_dist[0] >= 30_000.0 && e.entry_dist[1] <= 45_000.0,
+            e.entry_dist[0] >= 1e3 * entry_km[0] && e.entry_dist[1] <= 1e3 * entry_km[1],
             "{e:?}"
         );
         assert!(e.fd_err_max < 0.005, "{e:?}");
         assert!(e.vu_max > 0.5 && e.vu_max < 3.0, "{e:?}");
     }
 
+    /// The convex hull of BS0-BS3 (spec §9), counter-clockwise: BS3, BS0, BS1, BS2.
+    pub(crate) const HULL: [usize; 4] = [3, 0, 1, 2];
+
+    /// Signed horizontal distance (m) of `p` inside the hull of BS0-BS3:
+    /// positive inside, the distance to the nearest edge's line.
+    pub(crate) fn hull_margin(p: &[f64; 3]) -> f64 {
+        let mut m = f64::MAX;
+        for n in 0..HULL.len() {
+            let a = STATIONS_ENU[HULL[n]];
+            let b = STATIONS_ENU[HULL[(n + 1) % HULL.len()]];
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let c = (ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / ex.hypot(ey);
+            m = m.min(c);
+        }
+        m
+    }
+
+    /// Stations of the six-station site above `mask_deg` at `p` (geometry).
+    pub(crate) fn above_mask(p: &[f64; 3], mask_deg: f64) -> usize {
+        STATIONS_ENU
+            .iter()
+            .filter(|s| elevation(s, p) >= mask_deg.to_radians())
+            .count()
+    }
+
+    /// From each UAV's inbound end on (`from_epoch` per UAV): the smallest
+    /// hull margin (m) and the share of UAV-epochs with >= 4 stations above
+    /// 10 deg.
+    pub(crate) fn over_network(rows: &[TruthRow], from_epoch: [u32; UAVS]) -> (f64, f64) {
+        let (mut margin, mut good, mut n) = (f64::MAX, 0usize, 0usize);
+        for r in rows.iter().filter(|r| r.epoch >= from_epoch[r.uav]) {
+            margin = margin.min(hull_margin(&r.state.pos));
+            good += usize::from(above_mask(&r.state.pos, 10.0) >= 4);
+            n += 1;
+        }
+        (margin, good as f64 / n as f64)
+    }
+
+    fn inbound_ends(plan: &RoutePlan) -> [u32; UAVS] {
+        std::array::from_fn(|i| (plan.inbound_end_s(i) * RATE_HZ).ceil() as u32)
+    }
+
     #[test]
-    fn paper_route_envelope() {
-        let rows = generate(&RoutePlan::paper(), 6000).unwrap();
-        assert_eq!(rows.len(), 6000 * UAVS);
+    fn hull_is_counter_clockwise_and_convex() {
+        for n in 0..4 {
+            let [a, b, c] = [0, 1, 2].map(|d| STATIONS_ENU[HULL[(n + d) % 4]]);
+            let cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
+            assert!(cross > 0.0, "turn at BS{}", HULL[(n + 1) % 4]);
+        }
+        // BS0-BS3 are its vertices (margin 0), BS4 and BS5 are outside.
+        for id in 0..4 {
+            assert!(hull_margin(&STATIONS_ENU[id]).abs() < 1e-9);
+        }
+        assert!(hull_margin(&STATIONS_ENU[4]) < -5_000.0);
+        assert!(hull_margin(&STATIONS_ENU[5]) < -5_000.0);
+        assert!(hull_margin(&[-6000.0, 3000.0, 0.0]) > 5_000.0);
+    }
+
+    #[test]
+    fn route_names_round_trip() {
+        for r in Route::ALL {
+            assert_eq!(Route::from_name(r.name()), Ok(r));
+            assert_eq!(r.to_string().parse::<Route>(), Ok(r));
+        }
+        assert_eq!(Route::default(), Route::Paper);
+        assert_eq!("EAST".parse::<Route>(), Ok(Route::East));
+        assert!(matches!(
+            Route::from_name("west"),
+            Err(SimError::UnknownRoute(_))
+        ));
+        assert_eq!(RoutePlan::of(Route::Paper), RoutePlan::paper());
+        assert_eq!(RoutePlan::of(Route::East), RoutePlan::east());
+    }
+
+    /// The revised route of spec §9, over 20000 epochs (so the sweeps of the
+    /// lawnmower repeat many times): entry 25-45 km from BS0 (slant range),
+    /// inbound ended before epoch 600, from each UAV's inbound end on every
+    /// UAV-epoch inside the hull of BS0-BS3, and >= 4 stations above 10 deg
+    /// in >= 90 % of the UAV-epochs at the default length (4200 epochs) and
+    /// over the long run.
+    #[test]
+    fn paper_route_lies_over_the_network() {
+        let plan = RoutePlan::paper();
+        let rows = generate(&plan, 20_000).unwrap();
         let e = envelope(&rows);
         eprintln!("paper route: {e:?}");
-        check_envelope(&e);
+        check_envelope(&e, [25.0, 45.0]);
+        assert!(
+            plan.inbound_end_epoch() < 600,
+            "{}",
+            plan.inbound_end_epoch()
+        );
+        let ends = inbound_ends(&plan);
+        let short = &rows[..DEFAULT_EPOCHS as usize * UAVS];
+        let (m_short, f_short) = over_network(short, ends);
+        let (m_long, f_long) = over_network(&rows, ends);
+        eprintln!(
+            "paper route: hull margin {m_short:.0} / {m_long:.0} m, >= 4 stations above 10 deg \
+             {f_short:.4} / {f_long:.4} (4200 / 20000 epochs)"
+        );
+        assert!(m_long > 0.0 && m_short >= m_long, "{m_short} {m_long}");
+        assert!(f_short >= 0.90, "{f_short}");
+        assert!(f_long >= 0.97, "{f_long}");
+        // Before the inbound end the formation is outside the 4-station
+        // region (it enters from the periphery), and at epoch 0 outside the hull.
+        for r in &rows[..UAVS] {
+            assert!(hull_margin(&r.state.pos) < 0.0, "{r:?}");
+            assert!(above_mask(&r.state.pos, 10.0) <= 3, "{r:?}");
+        }
+        // Every station of the hull is above 10 deg for most of the pattern:
+        // the formation is surrounded, not beside the network.
+        let from = plan.inbound_end_epoch() as usize + 600;
+        let all_four = rows[from * UAVS..]
+            .iter()
+            .filter(|r| {
+                (0..4).all(|s| elevation(&STATIONS_ENU[s], &r.state.pos) >= 10f64.to_radians())
+            })
+            .count() as f64
+            / (rows.len() - from * UAVS) as f64;
+        eprintln!("paper route: BS0-BS3 all above 10 deg after the transit: {all_four:.4}");
+        assert!(all_four > 0.9, "{all_four}");
+    }
+
+    /// The east route is the former paper route, bit for bit (positions
+    /// printed by the code before the routes were named).
+    #[test]
+    fn east_route_is_unchanged() {
+        let rows = generate(&RoutePlan::east(), 20_000).unwrap();
+        let at = |k: usize, i: usize| rows[k * UAVS + i].state;
+        assert_eq!(at(0, 0).pos, [30500.0, 9000.0, 4500.0]);
+        assert_eq!(
+            at(0, 0).vel,
+            [-68.943999880708, -57.85088487178855, 1.5707963267948968]
+        );
+        assert_eq!(
+            at(599, 1).pos,
+            [28366.402217767307, 8031.499625493463, 4531.497472660077]
+        );
+        assert_eq!(
+            at(1500, 2).pos,
+            [25725.07485570963, -3472.0081486776808, 4459.975805495437]
+        );
+        assert_eq!(
+            at(4199, 0).pos,
+            [13729.280395653821, -1272.113625186435, 4523.727403624757]
+        );
+        assert_eq!(
+            at(19999, 1).pos,
+            [19485.145618484465, -492.59788880484547, 4539.111983332316]
+        );
+        assert_eq!(
+            at(19999, 1).vel,
+            [68.16225868277958, -61.02004882006808, -1.040760345926759]
+        );
+        let e = envelope(&rows[..6000 * UAVS]);
+        check_envelope(&e, [30.0, 45.0]);
+        // Its weakness, the reason for the revised route: outside the hull,
+        // and under a 10 deg mask many UAV-epochs see <= 3 stations.
+        let plan = RoutePlan::east();
+        let (m, f) = over_network(&rows[..DEFAULT_EPOCHS as usize * UAVS], inbound_ends(&plan));
+        eprintln!("east route: hull margin {m:.0} m, >= 4 stations above 10 deg {f:.4}");
+        assert!(m < -10_000.0 && f < 0.7, "{m} {f}");
     }
 
     #[test]
@@ -502,23 +794,28 @@ pub(crate) mod tests {
         let rows = generate(&RoutePlan::replay(2026), 6000).unwrap();
         let e = envelope(&rows);
         eprintln!("replay route: {e:?}");
-        check_envelope(&e);
+        check_envelope(&e, [30.0, 45.0]);
     }
 
     #[test]
-    fn route_moves_inward_then_turns() {
-        let rows = generate(&RoutePlan::paper(), DEFAULT_EPOCHS).unwrap();
-        let d = |k: usize| distance(&rows[k * UAVS].state.pos, &STATIONS_ENU[0]);
-        // Inbound: distance from BS0 falls by the 8 km flown straight in.
-        assert!(d(0) - d(900) > 7_000.0, "{} {}", d(0), d(900));
-        // The first search turn brings UAV0 onto a southbound leg (heading 180 deg).
-        let v = rows[1500 * UAVS].state.vel;
-        let heading = v[0].atan2(v[1]).to_degrees().rem_euclid(360.0);
-        assert!((heading - 180.0).abs() < 1.0, "{heading}");
-        // The pattern keeps the formation over the site.
-        for r in &rows {
-            assert!(distance(&r.state.pos, &STATIONS_ENU[0]) < 40_000.0);
+    fn paper_route_moves_inward_then_turns() {
+        let plan = RoutePlan::paper();
+        let rows = generate(&plan, DEFAULT_EPOCHS).unwrap();
+        let end = plan.inbound_end_epoch() as usize;
+        let d = |k: usize, i: usize| distance(&rows[k * UAVS + i].state.pos, &STATIONS_ENU[0]);
+        for i in 0..UAVS {
+            // Inbound: straight, at least 5 km closer to BS0 at its end.
+            assert!(d(0, i) - d(end, i) > 5_000.0, "{} {}", d(0, i), d(end, i));
         }
+        // The first turn changes the heading by first_turn_deg.
+        let heading = |k: usize| {
+            let v = rows[k * UAVS].state.vel;
+            v[0].atan2(v[1]).to_degrees().rem_euclid(360.0)
+        };
+        assert!((heading(end - 10) - plan.heading0_deg).abs() < 2.0);
+        let after = (plan.heading0_deg + plan.first_turn_deg).rem_euclid(360.0);
+        let k = end + 300;
+        assert!((heading(k) - after).abs() < 2.0, "{} {after}", heading(k));
     }
 
     #[test]
@@ -530,5 +827,12 @@ pub(crate) mod tests {
         let mut bad = RoutePlan::paper();
         bad.speed_mean = f64::NAN;
         assert!(generate(&bad, 10).is_err());
+        let mut bad = RoutePlan::paper();
+        bad.first_leg_s = bad.leg_s - 1.0;
+        assert!(generate(&bad, 10).is_err());
+        // A longer run is the shorter one continued.
+        let short = generate(&RoutePlan::paper(), 700).unwrap();
+        let long = generate(&RoutePlan::paper(), 1400).unwrap();
+        assert_eq!(short[..], long[..short.len()]);
     }
 }
