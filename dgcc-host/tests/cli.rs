@@ -233,6 +233,61 @@ fn replay_monte_carlo_is_the_same_with_one_and_two_jobs() {
     let _ = fs::remove_dir_all(&ds);
 }
 
+/// `simulate --route` picks the route and prints the visibility histograms
+/// of epochs >= 300; an unknown route is a one-line error.
+#[test]
+fn simulate_prints_the_visibility_of_its_route() {
+    let mut shares = Vec::new();
+    for route in ["paper", "east"] {
+        let ds = tmp(&format!("route-{route}"));
+        let out = dgcc(&[
+            "simulate",
+            "--scenario",
+            "exp4",
+            "--route",
+            route,
+            "--out",
+            ds.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(stdout.contains(&format!("(route {route},")), "{stdout}");
+        assert!(
+            stdout.contains("visibility per UAV-epoch from epoch 300 (11700 UAV-epochs)"),
+            "{stdout}"
+        );
+        // The share with >= 4 stations above 10 deg, from the stations line.
+        let line = stdout
+            .lines()
+            .find(|l| l.contains("stations above 10 deg (geometry)"))
+            .unwrap();
+        let share: f64 = line
+            .rsplit(">= 4: ")
+            .next()
+            .and_then(|t| t.trim_end_matches(" %").parse().ok())
+            .unwrap();
+        shares.push(share);
+        let _ = fs::remove_dir_all(&ds);
+    }
+    // Epochs 300-4200: the paper route is over the network from its first
+    // 60-100 s on, the east route beside it.
+    assert!(shares[0] > 80.0 && shares[1] < 60.0, "{shares:?}");
+    let o = tmp("route-bad");
+    assert_one_line_error(&dgcc(&[
+        "simulate",
+        "--scenario",
+        "exp1",
+        "--route",
+        "west",
+        "--out",
+        o.to_str().unwrap(),
+    ]));
+}
+
 #[test]
 fn small_reproduce_writes_its_files() {
     let o = tmp("reproduce");
@@ -261,6 +316,7 @@ fn small_reproduce_writes_its_files() {
         "table4.md",
         "table5.md",
         "timing.md",
+        "visibility.md",
         "exp1/summary.csv",
         "exp4/runs.csv",
         "exp1-faults/summary.csv",
@@ -280,6 +336,14 @@ fn small_reproduce_writes_its_files() {
         t4.contains("| Exp. 1 | Mean (m) |") && t4.contains("(2.45)"),
         "{t4}"
     );
+    let vis = fs::read_to_string(o.join("visibility.md")).unwrap();
+    for name in ["exp1", "exp2", "exp3", "exp4", "exp1-faults"] {
+        assert!(
+            vis.contains(&format!("#### {name} (epochs >= 300, 900 UAV-epochs)")),
+            "{vis}"
+        );
+    }
+    assert!(vis.contains("(route paper)") && stdout.contains("(route paper)"));
     let s = fs::read_to_string(o.join("exp1-faults/summary.csv")).unwrap();
     assert!(s.lines().any(|l| l.starts_with("dgcc-akf,2,normal,")));
     assert!(s.lines().any(|l| l.starts_with("d-akf,2,all,")));

@@ -745,7 +745,7 @@ pub(crate) mod tests {
             .count() as f64
             / (rows.len() - from * UAVS) as f64;
         eprintln!("paper route: BS0-BS3 all above 10 deg after the transit: {all_four:.4}");
-        assert!(all_four > 0.9, "{all_four}");
+        assert!(all_four >= 0.99, "{all_four}");
     }
 
     /// The east route is the former paper route, bit for bit (positions
@@ -786,7 +786,7 @@ pub(crate) mod tests {
         let plan = RoutePlan::east();
         let (m, f) = over_network(&rows[..DEFAULT_EPOCHS as usize * UAVS], inbound_ends(&plan));
         eprintln!("east route: hull margin {m:.0} m, >= 4 stations above 10 deg {f:.4}");
-        assert!(m < -10_000.0 && f < 0.7, "{m} {f}");
+        assert!(m < -10_000.0 && f > 0.6 && f < 0.7, "{m} {f}");
     }
 
     #[test]
