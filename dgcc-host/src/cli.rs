@@ -22,7 +22,8 @@ use crate::montecarlo::{
 use crate::report;
 use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_on_truth, simulate_with};
 use crate::sim::replay::redraw_all;
-use crate::sim::trajectory::{self, RoutePlan};
+use crate::sim::trajectory::{self, Route, RoutePlan};
+use crate::sim::visibility::{self, Visibility};
 
 /// DGCC-AKF host harness: simulate the paper's scenarios, run the eight
 /// filters on docs/formats.md datasets, reproduce the paper's Tables 4-5 and
@@ -78,6 +79,9 @@ pub struct SimulateArgs {
     /// Epochs at 10 Hz.
     #[arg(long, default_value_t = trajectory::DEFAULT_EPOCHS)]
     pub epochs: u32,
+    /// Route: paper (over the network, spec §9) or east (weak geometry).
+    #[arg(long, default_value_t = Route::Paper)]
+    pub route: Route,
     /// Output dataset directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -236,6 +240,9 @@ pub struct ReproduceArgs {
     /// Skip the figures.
     #[arg(long)]
     pub no_plots: bool,
+    /// Route: paper (over the network, spec §9) or east (weak geometry).
+    #[arg(long, default_value_t = Route::Paper)]
+    pub route: Route,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -261,6 +268,9 @@ pub struct SweepArgs {
     /// Skip the figure.
     #[arg(long)]
     pub no_plots: bool,
+    /// Route: paper (over the network, spec §9) or east (weak geometry).
+    #[arg(long, default_value_t = Route::Paper)]
+    pub route: Route,
 }
 
 /// Runs the parsed command.
@@ -303,18 +313,20 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     }
     let cfg = SimConfig {
         twin,
+        route: a.route,
         ..SimConfig::default()
     };
     let ds = simulate_with(&cfg, sc, a.seed, a.run, a.epochs).map_err(|e| e.to_string())?;
     write_dataset(&ds, &a.out).map_err(|e| e.to_string())?;
     println!(
-        "dgcc: wrote {}{} (seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods, {} faults) to {}",
+        "dgcc: wrote {}{} (route {}, seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods, {} faults) to {}",
         sc.name(),
         match twin {
             Twin::Faulted => "",
             Twin::NoFaults => ", fault-free twin",
             Twin::DropFaulty => ", clairvoyant twin",
         },
+        a.route,
         a.seed,
         a.run,
         a.epochs,
@@ -324,6 +336,10 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
         ds.meta.faults.len(),
         a.out.display()
     );
+    match Visibility::post_convergence(&ds) {
+        Ok(v) => print!("{v}"),
+        Err(e) => println!("dgcc: no visibility histogram: {e}"),
+    }
     Ok(())
 }
 
@@ -747,8 +763,16 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let params = a.params.params(trajectory::RATE_HZ)?;
     make_dir(&a.out)?;
     let t0 = Instant::now();
-    let truth = trajectory::generate(&RoutePlan::paper(), a.epochs).map_err(|e| e.to_string())?;
-    let cfg = SimConfig::default();
+    let truth =
+        trajectory::generate(&RoutePlan::of(a.route), a.epochs).map_err(|e| e.to_string())?;
+    let vis = visibility::scenarios(&truth, a.seed)
+        .map(|v| visibility::report_md(&v, a.route.name()))
+        .map_err(|e| e.to_string())?;
+    write_file(&a.out.join("visibility.md"), &vis)?;
+    let cfg = SimConfig {
+        route: a.route,
+        ..SimConfig::default()
+    };
     // The scenarios first (Table 4's, then every fault family), then the
     // twins of each family: D-EKF on the fault-free and the clairvoyant data.
     let mut tasks = Vec::new();
@@ -864,7 +888,7 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let wall = t0.elapsed().as_secs_f64();
     let timing = format!("{timing}\nTotal with statistics, files and figures: {wall:.1} s.\n");
     write_file(&a.out.join("timing.md"), &timing)?;
-    println!("{t4}\n{t5}\n{faults}\n{cons_md}\n{timing}");
+    println!("{t4}\n{t5}\n{faults}\n{cons_md}\n{vis}\n{timing}");
     println!("dgcc: wrote {}", a.out.display());
     Ok(())
 }
@@ -918,7 +942,8 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
     }
     make_dir(&a.out)?;
     let t0 = Instant::now();
-    let truth = trajectory::generate(&RoutePlan::paper(), a.epochs).map_err(|e| e.to_string())?;
+    let truth =
+        trajectory::generate(&RoutePlan::of(a.route), a.epochs).map_err(|e| e.to_string())?;
     let sv = sweep_variants();
     let task = scenario_task(
         Scenario::Exp1Faults,

@@ -38,7 +38,7 @@ use super::SimError;
 use super::fault::{FaultDraws, Rows};
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::site::{distance, elevation, paper_site, subset};
-use super::trajectory::{self, RATE_HZ, RoutePlan};
+use super::trajectory::{self, RATE_HZ, Route, RoutePlan};
 
 /// The paper's composite fault model (spec §9); see [`CompositeFault`].
 pub type FaultModel = CompositeFault;
@@ -417,6 +417,8 @@ pub struct SimConfig {
     pub sigma_v0_mps: f64,
     /// Faulted data, its fault-free twin, or its clairvoyant twin.
     pub twin: Twin,
+    /// The route [`simulate_with`] flies (default [`Route::Paper`]).
+    pub route: Route,
 }
 
 impl Default for SimConfig {
@@ -430,6 +432,7 @@ impl Default for SimConfig {
             sigma_p0_m: 10.0,
             sigma_v0_mps: 5.0,
             twin: Twin::Faulted,
+            route: Route::Paper,
         }
     }
 }
@@ -701,7 +704,7 @@ pub fn periods(scenario: Scenario, epochs: u32) -> Vec<Period> {
 
 /// Monte Carlo run `run` of `scenario` with the spec's parameters over
 /// `epochs` epochs (spec §9 wants at least 4000; [`trajectory::DEFAULT_EPOCHS`]
-/// is 4200) of the paper route: name = scenario name, 10 Hz, 3 UAVs,
+/// is 4200) of the paper route ([`RoutePlan::paper`]): name = scenario name, 10 Hz, 3 UAVs,
 /// `t_s = epoch / 10`, with `init` and `truth`.
 ///
 /// Errors: `epochs` outside `1..=MAX_EPOCHS`.
@@ -709,7 +712,7 @@ pub fn simulate(scenario: Scenario, seed: u64, run: u32, epochs: u32) -> Result<
     simulate_with(&SimConfig::default(), scenario, seed, run, epochs)
 }
 
-/// [`simulate`] with explicit parameters.
+/// [`simulate`] with explicit parameters, on the route `cfg.route`.
 pub fn simulate_with(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -717,7 +720,7 @@ pub fn simulate_with(
     run: u32,
     epochs: u32,
 ) -> Result<Dataset, SimError> {
-    let truth = trajectory::generate(&RoutePlan::paper(), epochs)?;
+    let truth = trajectory::generate(&RoutePlan::of(cfg.route), epochs)?;
     simulate_on_truth(cfg, scenario, truth, seed, run)
 }
 
