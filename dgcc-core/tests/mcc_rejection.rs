@@ -14,7 +14,7 @@
 //! For three single differences, `R = 4 (I + 1 1^T)` m^2 and its lower
 //! factor has `B_r[2][2] = sqrt(16/3) = 2.309` m, so a residual seen only by
 //! the third single difference is floored above 13.57 * 2.309 = 31.3 m.
-//! Implied per-link std reported for the U-B group (FORMATS.md:
+//! Implied per-link std reported for the U-B group (docs/formats.md:
 //! `sqrt(mean diag R~ / 2)`): all three floored: `sqrt(1e10 * 8 / 2)` =
 //! 2e5 m; only the third: `sqrt((8 + 8 + 2/3 + 2 + (16/3) 1e10) / 6)` =
 //! 94281 m (the values `estimates.csv` shows in Exp. 2).

@@ -2,7 +2,7 @@
 Appendix B (the MCC-EKF local update), for the study in
 docs/mcc-weak-geometry.md. Written from the spec, not from the Rust code.
 
-Input: a dataset directory (FORMATS.md) and a trace written by
+Input: a dataset directory (docs/formats.md) and a trace written by
 `cargo run --release -p dgcc-host --example mcc_trace -- DATASET FROM TO TRACE`
 (the prior x-, P- each local update saw, the raw ranges, Rust's posterior).
 

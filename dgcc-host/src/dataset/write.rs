@@ -5,7 +5,7 @@
 //! write-then-read gives back the same values bit for bit. Columns are in the
 //! documented order. `dataset.toml` holds `format_version`, `name`, `rate_hz`,
 //! `uavs`, `frame`, one `[[period]]` table per period and one `[[fault]]`
-//! table per declared fault (keys in the order of FORMATS.md; `peer` is
+//! table per declared fault (keys in the order of docs/formats.md; `peer` is
 //! omitted for a U-U fault on every peer, `status` is always written).
 
 use std::fmt::Write as _;
