@@ -248,6 +248,14 @@ pub struct RobustParams<T> {
     /// the estimate of a variance has a relative std of about
     /// `sqrt(2 a / (2 - a)) = 0.14`, short against fault windows of 50 s).
     pub link_alpha: T,
+    /// Floor of a per-link variance as a multiple of its a-priori value, in
+    /// (0, link_cap] (1: the test is one-sided. The a-priori variance is the
+    /// specification of a healthy link and faults only add noise, so the
+    /// estimate may rise above it but not fall below; a lower floor, e.g.
+    /// DGCC-AKF's eta = 0.5, lets the Sage-Husa estimate, biased low by the
+    /// median centring and the subtracted `h P h^T`, make healthy links
+    /// over-confident: measured on exp1-faults, normal period).
+    pub link_floor: T,
     /// Cap of a per-link variance as a multiple of its a-priori value, >= 1
     /// (400: a std at most 20x the a-priori one, i.e. 40 m for U-B, beyond
     /// which the robust weight, not the variance, does the work).
@@ -285,6 +293,7 @@ impl<T: Real> Default for RobustParams<T> {
             manoeuvre: true,
             containment: true,
             link_alpha: T::lit(0.02),
+            link_floor: T::lit(1.0),
             link_cap: T::lit(400.0),
             k0: T::lit(2.0),
             k1: T::lit(4.9),
@@ -320,6 +329,8 @@ impl<T: Real> RobustParams<T> {
             && self.link_alpha <= T::one()
             && self.link_cap.finite()
             && self.link_cap >= T::one()
+            && pos(self.link_floor)
+            && self.link_floor <= self.link_cap
             && pos(self.k0)
             && self.k1.finite()
             && self.k1 > self.k0
@@ -342,6 +353,7 @@ impl<T: Real> RobustParams<T> {
             manoeuvre: self.manoeuvre,
             containment: self.containment,
             link_alpha: c(self.link_alpha),
+            link_floor: c(self.link_floor),
             link_cap: c(self.link_cap),
             k0: c(self.k0),
             k1: c(self.k1),

@@ -8,7 +8,7 @@
 //!   follows the fading-memory (Sage-Husa) estimate `s <- (1 - a) s + a
 //!   (e^2 - h P- h^T)` of its raw residual `e` (winsorised at `k1` predicted
 //!   std) minus the predicted part (Mohamed and Schwarz 1999), bounded to
-//!   `[eta s0, link_cap s0]`.
+//!   `[link_floor s0, link_cap s0]`.
 //! * `robust_weights`: raw-range residuals are reconstructed from the
 //!   single differences up to their common constant, which is removed by
 //!   the median over the stations (so a fault on the reference shows on
@@ -479,7 +479,7 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
             let e2 = if e2 < lim { e2 } else { lim };
             *seen = true;
             let v = (T::one() - rp.link_alpha) * *var + rp.link_alpha * (e2 - h);
-            let (lo, hi) = (pa.eta * s0, rp.link_cap * s0);
+            let (lo, hi) = (rp.link_floor * s0, rp.link_cap * s0);
             if v.finite() {
                 *var = if v < lo {
                     lo

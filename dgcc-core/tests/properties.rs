@@ -154,7 +154,7 @@ fn check_report<T: Real, const L: usize, const B: usize>(
         }
         let s_ok = |s: T, s0: T| {
             s == T::zero()
-                || (s * s >= p.eta * s0 * T::lit(0.999_99)
+                || (s * s >= r.link_floor * s0 * T::lit(0.999_99)
                     && s * s <= r.link_cap * s0 * T::lit(1.000_01))
         };
         if !(rb.station_sigma_m.iter().all(|&s| s_ok(s, p.s0_ub()))

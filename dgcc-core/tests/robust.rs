@@ -213,7 +213,7 @@ fn a_persistent_link_noise_is_learned_on_that_link_only() {
         n.fuse(&[own]).unwrap();
     }
     let ln = n.link_noise();
-    let floor = 0.5 * 4.0;
+    let floor = Params::<f64>::default().robust.link_floor * 4.0;
     assert!(ln.station_var[2] > 10.0 * floor, "{:?}", ln.station_var);
     for b in [0, 1, 3, 4, 5] {
         assert!(ln.station_var[b] < 1.5 * floor, "{:?}", ln.station_var);

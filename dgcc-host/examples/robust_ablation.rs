@@ -129,6 +129,25 @@ fn steps_task<'a>(
     })
 }
 
+/// The replay fixture as recorded (run 0 only).
+fn replay_task(dir: &str) -> Result<Task<'static>, String> {
+    let ds = dgcc_host::dataset::read_dataset(std::path::Path::new(dir)).map_err(|e| e.to_string())?;
+    let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
+    let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
+    let last = prep.epochs.last().map_or(0, |e| e.epoch);
+    let grid = Grid::from_dataset(&ds, start.epoch, last).ok_or("no truth")?;
+    let periods = eval_periods(&ds.meta.periods, &grid);
+    let cells = cells(&periods, grid.uavs);
+    Ok(Task {
+        name: "replay".into(),
+        grid,
+        periods,
+        cells,
+        variants: variants(true),
+        make: Box::new(move |_| Ok((prep.clone(), start.clone()))),
+    })
+}
+
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
     let runs: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
@@ -136,6 +155,7 @@ fn main() -> Result<(), String> {
     let truth = trajectory::generate(&RoutePlan::paper(), 4500).map_err(|e| e.to_string())?;
     let task = match case {
         "steps" => steps_task(&truth, 1)?,
+        "replay" => replay_task("fixtures/replay")?,
         _ => scenario_task(Scenario::Exp1Faults, &truth, 1, variants(true))?,
     };
     let opts = McOptions {
@@ -151,7 +171,12 @@ fn main() -> Result<(), String> {
             periods.push(r.period.clone());
         }
     }
-    for uav in [Some(2), None] {
+    let uavs: Vec<Option<usize>> = if case == "replay" {
+        vec![Some(0), Some(1), Some(2), None]
+    } else {
+        vec![Some(2), None]
+    };
+    for uav in uavs {
         println!(
             "\n{} ({runs} runs), mean RMS3D(t) in m, uav {}",
             task.name,
