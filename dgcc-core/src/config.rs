@@ -224,7 +224,7 @@ pub struct Params<T> {
 }
 
 /// The mechanisms of [`Algorithm::DgccRobust`], each a switch (defaults: all
-/// on), with their constants. The statistical reason for every default is
+/// on but `links`, see its field), with their constants. The statistical reason for every default is
 /// stated on its field; none is fitted to a result table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -232,6 +232,11 @@ pub struct Params<T> {
 pub struct RobustParams<T> {
     /// `links`: one adaptive variance per station (raw range) and per U-U
     /// peer, kept in the node; off: the a-priori variances `s0_ub`, `s0_uu`.
+    /// Off by default: the ablation (docs/algorithm.md §11.1) shows that the
+    /// innovation-based per-link estimate reads a turn's model lag as link
+    /// noise (turn-epoch horizontal error 3.0 m against D-EKF's 1.8 m on
+    /// Exp. 1) and costs 8-20 % in normal periods, while it pays only
+    /// against slowly varying NLOS-like biases.
     pub links: bool,
     /// `robust_weights`: IGG-III equivalent weights on standardised
     /// per-station / per-peer residuals, by iteratively reweighted updates.
@@ -288,7 +293,7 @@ pub struct RobustParams<T> {
 impl<T: Real> Default for RobustParams<T> {
     fn default() -> Self {
         RobustParams {
-            links: true,
+            links: false,
             robust_weights: true,
             manoeuvre: true,
             containment: true,

@@ -101,6 +101,13 @@ fn igg3_weights_are_the_hand_values() {
     }
 }
 
+/// The defaults with per-link noise adaptation on (off by default).
+fn with_links() -> Params<f64> {
+    let mut p = Params::<f64>::default();
+    p.robust.links = true;
+    p
+}
+
 /// With every switch off the robust filter is D-EKF, bit for bit; with only
 /// `links` on, its first update uses `A diag(s0) A^T = s0 (I + 1 1^T)`, so
 /// it equals D-EKF's first update bit for bit.
@@ -150,9 +157,11 @@ fn a_reference_station_fault_is_attributed_to_the_reference() {
     assert_ne!(rep.links.reference, Some(0));
     let (_, err_dekf) = one_fault(Algorithm::DEkf, Params::default(), f, [0.0; 3]);
     let (_, err_dgcc) = one_fault(Algorithm::DgccAkf, Params::default(), f, [0.0; 3]);
+    // (links off, the default: 0.46 m against D-EKF's 7.90 m and
+    // DGCC-AKF's 1.52 m.)
     assert!(err < 0.5, "robust error {err} m");
     assert!(
-        err_dekf > 4.0 * err && err_dgcc > 4.0 * err,
+        err_dekf > 10.0 * err && err_dgcc > 3.0 * err,
         "{err_dekf} {err_dgcc} {err}"
     );
 }
@@ -174,8 +183,9 @@ fn two_simultaneous_station_steps_are_both_down_weighted() {
     }
     assert!(!rb.rebased);
     let (_, err_dekf) = one_fault(Algorithm::DEkf, Params::default(), f, [0.0; 3]);
+    // (0.56 m against D-EKF's 1.80 m.)
     assert!(
-        err < 0.5 && err_dekf > 4.0 * err,
+        err < 0.6 && err_dekf > 3.0 * err,
         "{err} vs D-EKF {err_dekf}"
     );
 }
@@ -200,7 +210,7 @@ fn a_persistent_link_noise_is_learned_on_that_link_only() {
     // 300 epochs with station 2's range carrying +-8 m noise: its variance
     // grows, the others stay at their floor (noise-free) and the U-U
     // variances do not move.
-    let mut nodes = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+    let mut nodes = warm_swarm(Algorithm::DgccRobust, with_links(), 100);
     let n = &mut nodes[0];
     let mut rng = common::Rng(11);
     for k in 100..400 {
@@ -213,7 +223,7 @@ fn a_persistent_link_noise_is_learned_on_that_link_only() {
         n.fuse(&[own]).unwrap();
     }
     let ln = n.link_noise();
-    let floor = Params::<f64>::default().robust.link_floor * 4.0;
+    let floor = with_links().robust.link_floor * 4.0;
     assert!(ln.station_var[2] > 10.0 * floor, "{:?}", ln.station_var);
     for b in [0, 1, 3, 4, 5] {
         assert!(ln.station_var[b] < 1.5 * floor, "{:?}", ln.station_var);
@@ -225,7 +235,7 @@ fn a_persistent_link_noise_is_learned_on_that_link_only() {
 fn a_manoeuvre_inflates_the_process_noise_not_the_links() {
     // Every range of UAV 0 is consistent with a position 6 m off the prior
     // (as after an unmodelled acceleration): all rows grow together.
-    let mut nodes = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+    let mut nodes = warm_swarm(Algorithm::DgccRobust, with_links(), 100);
     let n = &mut nodes[0];
     let before = *n.link_noise();
     n.predict(100, 10.0).unwrap();

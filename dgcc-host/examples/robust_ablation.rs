@@ -1,8 +1,10 @@
 //! DGCC-Robust: ablation on exp1-faults and two extra fault families.
 //!
 //! `cargo run --release -p dgcc-host --example robust_ablation -- [runs] [case]`
-//! with `case` one of `ablation` (exp1-faults, each mechanism off with the
-//! others on, and all off), `steps` (exp1 plus +15 m steps on UAV 3's ranges
+//! with `case` one of `families` (the default: Exp. 1 and every fault
+//! family with the nine algorithms and the ablation variants; the ablation,
+//! verdict and turn tables as Markdown), `ablation` (exp1-faults, each
+//! mechanism off with the others on, and all off), `replay`, `steps` (exp1 plus +15 m steps on UAV 3's ranges
 //! to BS1 and BS3 in [2000, 2500) and on BS0, the reference, in [3000, 3500)).
 //! Monte Carlo over `runs` independent simulations (common random numbers),
 //! printing the mean of RMS3D(t) per period for UAV 3 and for all UAVs.
@@ -14,6 +16,7 @@ use dgcc_host::engine::{Prepared, Start};
 use dgcc_host::montecarlo::{self, Grid, McOptions, Task, Variant, cells, eval_periods};
 use dgcc_host::sim::observe::{Scenario, SimConfig, simulate_on_truth};
 use dgcc_host::sim::trajectory::{self, RoutePlan};
+use dgcc_host::{turns, verdict};
 
 fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Variant {
     Variant {
@@ -132,7 +135,8 @@ fn steps_task<'a>(
 
 /// The replay fixture as recorded (run 0 only).
 fn replay_task(dir: &str) -> Result<Task<'static>, String> {
-    let ds = dgcc_host::dataset::read_dataset(std::path::Path::new(dir)).map_err(|e| e.to_string())?;
+    let ds =
+        dgcc_host::dataset::read_dataset(std::path::Path::new(dir)).map_err(|e| e.to_string())?;
     let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
     let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
     let last = prep.epochs.last().map_or(0, |e| e.epoch);
@@ -149,10 +153,82 @@ fn replay_task(dir: &str) -> Result<Task<'static>, String> {
     })
 }
 
+/// The nine algorithms and the ablation variants of dgcc-robust.
+fn family_variants() -> Vec<Variant> {
+    let mut v: Vec<Variant> = Algorithm::EXTENDED
+        .iter()
+        .map(|&a| variant(a.name(), a, RobustParams::default()))
+        .collect();
+    v.extend(variants(true).into_iter().skip(4));
+    v
+}
+
+/// Exp. 1 and every fault family: per scenario the ablation table (mean
+/// 3D error per period, UAVs pooled and per UAV), the verdict of dgcc-robust
+/// and of each ablation variant against the paper's eight, and the turn
+/// table; Markdown on stdout.
+fn families(runs: u32) -> Result<(), String> {
+    let truth = trajectory::generate(&RoutePlan::paper(), 4000).map_err(|e| e.to_string())?;
+    let mut scenarios = vec![Scenario::Exp1];
+    scenarios.extend(Scenario::FAULT_FAMILIES);
+    let paper: Vec<&str> = Algorithm::ALL.iter().map(|a| a.name()).collect();
+    let opts = McOptions {
+        runs,
+        jobs: 0,
+        progress: true,
+    };
+    for sc in scenarios {
+        let task = scenario_task(sc, &truth, 1, SimConfig::default(), family_variants())?;
+        let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, None)?;
+        let rows = montecarlo::summarise(&task, &accs[0], "dgcc-akf", 1)?;
+        let mut periods: Vec<String> = Vec::new();
+        for r in &rows {
+            if !periods.contains(&r.period)
+                && r.period != turns::TURN
+                && r.period != turns::STRAIGHT
+            {
+                periods.push(r.period.clone());
+            }
+        }
+        println!("\n### {} ({runs} runs)\n", task.name);
+        for uav in [None, Some(0), Some(1), Some(2)] {
+            println!(
+                "\nMean RMS3D(t), m, {}:\n",
+                uav.map_or("UAVs pooled".into(), |u| format!("UAV{}", u + 1))
+            );
+            println!("| variant | {} |", periods.join(" | "));
+            println!("|---|{}", "---|".repeat(periods.len()));
+            for v in &task.variants {
+                let cells: Vec<String> = periods
+                    .iter()
+                    .map(|p| {
+                        rows.iter()
+                            .find(|r| r.algo == v.name && r.uav == uav && &r.period == p)
+                            .map_or("-".into(), |r| format!("{:.2}", r.mean))
+                    })
+                    .collect();
+                println!("| {} | {} |", v.name, cells.join(" | "));
+            }
+        }
+        let judged: Vec<&str> = task.variants[8..].iter().map(|v| v.name.as_str()).collect();
+        let verdicts = verdict::cell_verdicts(&task, &accs[0], &rows, &judged, Some(&paper), 1);
+        println!(
+            "\n{}",
+            verdict::verdict_md(&task.name, &verdicts, runs as usize)
+        );
+        let tr = turns::turn_rows(&task, &accs[0]).map_err(|e| e.to_string())?;
+        println!("{}", turns::turns_md(&task.name, &tr, runs as usize));
+    }
+    Ok(())
+}
+
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
     let runs: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
-    let case = args.get(2).map_or("ablation", String::as_str);
+    let case = args.get(2).map_or("families", String::as_str);
+    if case == "families" {
+        return families(runs);
+    }
     let truth = trajectory::generate(&RoutePlan::paper(), 4500).map_err(|e| e.to_string())?;
     let task = match case {
         "steps" => steps_task(&truth, 1)?,

@@ -24,6 +24,7 @@ use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_on_truth, simulate
 use crate::sim::replay::redraw_all;
 use crate::sim::trajectory::{self, Route, RoutePlan};
 use crate::sim::visibility::{self, Visibility};
+use crate::{turns, verdict};
 
 /// DGCC-AKF host harness: simulate the paper's scenarios, run the eight
 /// filters on docs/formats.md datasets, reproduce the paper's Tables 4-5 and
@@ -677,7 +678,15 @@ pub fn scenario_task<'a>(
     let epochs = (truth.len() / trajectory::UAVS) as u32;
     let ds0 = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, 0).map_err(|e| e.to_string())?;
     let grid = Grid::from_dataset(&ds0, 0, epochs.saturating_sub(1)).ok_or("no truth")?;
-    let periods = eval_periods(&ds0.meta.periods, &grid);
+    // The turn and straight sets of each UAV after convergence (§11), beside
+    // the scenario's periods; the truth is common to every run.
+    let mut defs = ds0.meta.periods.clone();
+    defs.extend(turns::turn_periods(
+        truth,
+        trajectory::UAVS,
+        TURN_FROM_EPOCH,
+    ));
+    let periods = eval_periods(&defs, &grid);
     let cells = cells(&periods, grid.uavs);
     Ok(Task {
         name: task_name(sc, cfg.twin),
@@ -694,6 +703,9 @@ pub fn scenario_task<'a>(
         }),
     })
 }
+
+/// First epoch of the turn evaluation: the end of Table 4's convergence (30 s).
+pub const TURN_FROM_EPOCH: u32 = 300;
 
 fn variants_of(algos: &[Algorithm], params: Params<f64>) -> Vec<Variant> {
     algos
@@ -775,6 +787,10 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     };
     // The scenarios first (Table 4's, then every fault family), then the
     // twins of each family: D-EKF on the fault-free and the clairvoyant data.
+    // Exp. 1 runs every algorithm (the turn table compares dgcc-robust with
+    // all eight), Exp. 2-4 Table 4's and dgcc-robust, the families all nine.
+    let mut table4 = report::TABLE4_ALGOS.to_vec();
+    table4.push(Algorithm::DgccRobust);
     let mut tasks = Vec::new();
     for sc in [
         Scenario::Exp1,
@@ -782,12 +798,17 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
         Scenario::Exp3,
         Scenario::Exp4,
     ] {
+        let algos: &[Algorithm] = if sc == Scenario::Exp1 {
+            &Algorithm::EXTENDED
+        } else {
+            &table4
+        };
         tasks.push(scenario_task(
             sc,
             &truth,
             a.seed,
             cfg,
-            variants_of(&report::TABLE4_ALGOS, params),
+            variants_of(algos, params),
         )?);
     }
     for &sc in FAULT_FAMILIES {
@@ -796,7 +817,7 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
             &truth,
             a.seed,
             cfg,
-            variants_of(&report::TABLE5_ALGOS, params),
+            variants_of(&Algorithm::EXTENDED, params),
         )?);
     }
     let scenarios = tasks.len();
@@ -821,6 +842,8 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let runs = a.mc as usize;
     let mut summaries: Vec<Vec<SummaryRow>> = Vec::new();
     let mut cons: Vec<Vec<ConsistencyRow>> = Vec::new();
+    let (mut verdicts, mut turn_md) = (String::new(), String::new());
+    let judged = [Algorithm::DgccAkf.name(), Algorithm::DgccRobust.name()];
     for (t, task) in tasks[..scenarios].iter().enumerate() {
         let rows = montecarlo::summarise(task, &accs[t], Algorithm::DgccAkf.name(), a.seed)?;
         let c = consistency::consistency_rows(task, &accs[t]).map_err(|e| e.to_string())?;
@@ -830,6 +853,14 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
         write_file(&dir.join("summary.csv"), &report::summary_csv(&rows))?;
         write_file(&dir.join("rms3d.csv"), &report::rms3d_csv(task, &accs[t]))?;
         write_consistency(&dir, &task.name, &c, runs)?;
+        if t == 0 || t >= scenarios - FAULT_FAMILIES.len() {
+            let v = verdict::cell_verdicts(task, &accs[t], &rows, &judged, None, a.seed);
+            verdicts.push_str(&verdict::verdict_md(&task.name, &v, runs));
+            verdicts.push('\n');
+            let tr = turns::turn_rows(task, &accs[t]).map_err(|e| e.to_string())?;
+            turn_md.push_str(&turns::turns_md(&task.name, &tr, runs));
+            turn_md.push('\n');
+        }
         summaries.push(rows);
         cons.push(c);
     }
@@ -877,6 +908,12 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     write_file(&a.out.join("table5.md"), &t5)?;
     write_file(&a.out.join("faults.md"), &faults)?;
     write_file(&a.out.join("consistency.md"), &cons_md)?;
+    let verdicts = format!(
+        "### Within 2 % of the best (§11)\n\nExp. 1 and every fault family; every cell but the turn sets.\n\n{verdicts}"
+    );
+    let turn_md = format!("### Turns and straight legs (§11)\n\n{turn_md}");
+    write_file(&a.out.join("verdict.md"), &verdicts)?;
+    write_file(&a.out.join("turns.md"), &turn_md)?;
     if !a.no_plots {
         crate::plots::reproduce_figures(
             &a.out,
@@ -888,7 +925,7 @@ fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let wall = t0.elapsed().as_secs_f64();
     let timing = format!("{timing}\nTotal with statistics, files and figures: {wall:.1} s.\n");
     write_file(&a.out.join("timing.md"), &timing)?;
-    println!("{t4}\n{t5}\n{faults}\n{cons_md}\n{vis}\n{timing}");
+    println!("{t4}\n{t5}\n{faults}\n{cons_md}\n{verdicts}\n{turn_md}\n{vis}\n{timing}");
     println!("dgcc: wrote {}", a.out.display());
     Ok(())
 }

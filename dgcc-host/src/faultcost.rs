@@ -20,8 +20,16 @@ use crate::stats::{self, StatsError};
 pub const FAULT_COST_HEADER: &str =
     "algo,uav,period,mean_m,twin_dekf_mean_m,fault_cost,clairvoyant_dekf_mean_m,clairvoyant_cost";
 
-/// Period names that are not fault windows; every other period is one.
-pub const NON_FAULT_PERIODS: [&str; 4] = ["normal", "all", "post-convergence", "first-200s"];
+/// Period names that are not fault windows (including the turn and
+/// straight sets of [`crate::turns`]); every other period is one.
+pub const NON_FAULT_PERIODS: [&str; 6] = [
+    "normal",
+    "all",
+    "post-convergence",
+    "first-200s",
+    crate::turns::TURN,
+    crate::turns::STRAIGHT,
+];
 
 /// Whether `period` names a fault window.
 pub fn is_fault_period(period: &str) -> bool {

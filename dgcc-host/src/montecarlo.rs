@@ -186,6 +186,8 @@ struct GroupDiag {
 pub struct RunResult {
     /// Squared 3-D position errors, `[t * uavs + uav]`, m^2.
     pub sq: Vec<f64>,
+    /// Squared horizontal (east, north) position errors, same layout, m^2.
+    pub sq_h: Vec<f64>,
     /// NEES of the own position (NaN: undefined), `[t * uavs + uav]`.
     pub nees: Vec<f64>,
     diag: Vec<[GroupDiag; 2]>,
@@ -287,9 +289,10 @@ pub fn run_job(
             estimate_line(t, name, run, prep, o);
         }
     })?;
-    let (mut sq, mut nees, mut diag) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut sq, mut sq_h, mut nees, mut diag) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     if let Some(grid) = grid {
         sq.reserve(grid.epochs.len() * u);
+        sq_h.reserve(grid.epochs.len() * u);
         nees.reserve(grid.epochs.len() * u);
         diag.reserve(grid.epochs.len() * u);
         let mut e = 0usize;
@@ -309,6 +312,7 @@ pub fn run_job(
                 let truth = grid.truth[t * u + i];
                 let err = held[i].map(|(p, _)| [0, 1, 2].map(|a| p[a] - truth[a]));
                 sq.push(err.map_or(f64::NAN, |d| d.iter().map(|x| x * x).sum()));
+                sq_h.push(err.map_or(f64::NAN, |d| d[0] * d[0] + d[1] * d[1]));
                 nees.push(match (err, held[i]) {
                     (Some(d), Some((_, cov))) => nees3(d, cov),
                     _ => f64::NAN,
@@ -323,6 +327,7 @@ pub fn run_job(
     }
     Ok(RunResult {
         sq,
+        sq_h,
         nees,
         diag,
         uav_epochs: counts.epochs * u,
@@ -363,6 +368,8 @@ pub struct Acc {
     pub runs: usize,
     /// Sum over runs of the squared errors, `[t * uavs + uav]`.
     pub sum_sq: Vec<f64>,
+    /// Sum over runs of the squared horizontal errors, same layout.
+    pub sum_sq_h: Vec<f64>,
     /// Per cell, per run, the period RMS (m).
     pub per_run: Vec<Vec<f64>>,
     /// Per cell, the adaptive account.
@@ -383,6 +390,7 @@ impl Acc {
         Acc {
             runs: 0,
             sum_sq: vec![0.0; grid.epochs.len() * grid.uavs],
+            sum_sq_h: vec![0.0; grid.epochs.len() * grid.uavs],
             per_run: vec![Vec::new(); cells.len()],
             diag: vec![CellDiag::default(); cells.len()],
             nees: vec![NeesAcc::default(); cells.len()],
@@ -396,6 +404,9 @@ impl Acc {
     pub fn add(&mut self, r: &RunResult, grid: &Grid, periods: &[PeriodDef], cells: &[Cell]) {
         let u = grid.uavs;
         for (a, v) in self.sum_sq.iter_mut().zip(&r.sq) {
+            *a += v;
+        }
+        for (a, v) in self.sum_sq_h.iter_mut().zip(&r.sq_h) {
             *a += v;
         }
         for (c, cell) in cells.iter().enumerate() {
@@ -703,13 +714,23 @@ pub fn summarise(
                 }
             }
         }
-        let family: Vec<(usize, stats::Comparison)> = cmps
-            .iter()
-            .enumerate()
-            .filter_map(|(v, c)| c.map(|c| (v, c)))
-            .collect();
+        // The paper's algorithms form one Holm family; an extension (e.g.
+        // dgcc-robust) is a family of its own, so that adding it leaves the
+        // paper's marks unchanged.
+        let paper = |v: usize| Algorithm::ALL.contains(&task.variants[v].algo);
         let mut marks: Vec<Option<CmpMark>> = vec![None; accs.len()];
-        if !family.is_empty() {
+        let mut families: Vec<Vec<(usize, stats::Comparison)>> = vec![
+            cmps.iter()
+                .enumerate()
+                .filter_map(|(v, c)| c.filter(|_| paper(v)).map(|c| (v, c)))
+                .collect(),
+        ];
+        families.extend(
+            cmps.iter()
+                .enumerate()
+                .filter_map(|(v, c)| c.filter(|_| !paper(v)).map(|c| vec![(v, c)])),
+        );
+        for family in families.iter().filter(|f| !f.is_empty()) {
             let fam: Vec<stats::Comparison> = family.iter().map(|f| f.1).collect();
             let holm = stats::holm_family(&fam).map_err(|e| e.to_string())?;
             for ((v, cmp), h) in family.iter().zip(holm) {

@@ -12,8 +12,11 @@
 //! are returned as dataset periods `turn` and `straight` with `uav` set.
 
 use std::f64::consts::PI;
+use std::fmt::Write as _;
 
 use crate::dataset::{Period, TruthRow};
+use crate::montecarlo::{Acc, Task};
+use crate::stats::{self, StatsError};
 
 /// Period name of the turn epochs.
 pub const TURN: &str = "turn";
@@ -110,6 +113,108 @@ pub fn turn_periods(truth: &[TruthRow], uavs: usize, from_epoch: u32) -> Vec<Per
         }
     }
     out
+}
+
+/// One algorithm's errors on one epoch set (turn or straight), pooled over
+/// the UAVs: the RMS over runs of each (epoch, UAV) in the set, then their
+/// mean and 95th percentile.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TurnRow {
+    /// Variant name.
+    pub algo: String,
+    /// [`TURN`] or [`STRAIGHT`].
+    pub set: &'static str,
+    /// UAV-epochs in the set.
+    pub uav_epochs: usize,
+    /// Mean and P95 of the horizontal (east, north) RMS error, m.
+    pub h_mean_m: f64,
+    /// P95 of the horizontal RMS error, m.
+    pub h_p95_m: f64,
+    /// Mean of the 3D RMS error, m.
+    pub mean_3d_m: f64,
+    /// P95 of the 3D RMS error, m.
+    pub p95_3d_m: f64,
+}
+
+/// The turn table of a task whose periods hold the per-UAV [`TURN`] and
+/// [`STRAIGHT`] periods ([`turn_periods`]); empty when it has none.
+pub fn turn_rows(task: &Task<'_>, accs: &[Acc]) -> Result<Vec<TurnRow>, StatsError> {
+    let u = task.grid.uavs;
+    let mut out = Vec::new();
+    for (v, acc) in accs.iter().enumerate() {
+        for set in [TURN, STRAIGHT] {
+            let (mut h, mut d3) = (Vec::new(), Vec::new());
+            for p in task.periods.iter().filter(|p| p.name == set) {
+                let Some(i) = p.uav else { continue };
+                for &t in &p.idx {
+                    let n = acc.runs as f64;
+                    h.push((acc.sum_sq_h[t * u + i] / n).sqrt());
+                    d3.push((acc.sum_sq[t * u + i] / n).sqrt());
+                }
+            }
+            if h.is_empty() {
+                continue;
+            }
+            out.push(TurnRow {
+                algo: task.variants[v].name.clone(),
+                set,
+                uav_epochs: h.len(),
+                h_mean_m: stats::mean(&h)?,
+                h_p95_m: stats::p95(&h)?,
+                mean_3d_m: stats::mean(&d3)?,
+                p95_3d_m: stats::p95(&d3)?,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The turn table as Markdown: per algorithm, horizontal and 3D mean and
+/// P95 on turn epochs and on straight legs, and the turn/straight ratio of
+/// the horizontal mean.
+pub fn turns_md(scenario: &str, rows: &[TurnRow], runs: usize) -> String {
+    let mut s = format!(
+        "#### {scenario}: turn epochs and straight legs ({runs} MC runs)\n\n\
+         Turn epochs: within {MARGIN_S} s of an epoch whose true heading rate exceeds \
+         {RATE_DEG_S} deg/s, per UAV, from epoch 300 on; the RMS over runs of each UAV-epoch, \
+         pooled over the UAVs.\n\n\
+         | algorithm | turn: horiz. mean | horiz. P95 | 3D mean | 3D P95 | straight: horiz. mean | horiz. P95 | 3D mean | 3D P95 | turn / straight (horiz.) |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    let mut algos: Vec<&str> = Vec::new();
+    for r in rows {
+        if !algos.contains(&r.algo.as_str()) {
+            algos.push(&r.algo);
+        }
+    }
+    for a in algos {
+        let get = |set| rows.iter().find(|r| r.algo == a && r.set == set);
+        let (t, st) = (get(TURN), get(STRAIGHT));
+        let cells = |r: Option<&TurnRow>| match r {
+            Some(r) => format!(
+                "{:.2} | {:.2} | {:.2} | {:.2}",
+                r.h_mean_m, r.h_p95_m, r.mean_3d_m, r.p95_3d_m
+            ),
+            None => "- | - | - | -".into(),
+        };
+        let ratio = match (t, st) {
+            (Some(t), Some(st)) => format!("{:.2}", t.h_mean_m / st.h_mean_m),
+            _ => "-".into(),
+        };
+        let _ = writeln!(s, "| {a} | {} | {} | {ratio} |", cells(t), cells(st));
+    }
+    let n = |set| {
+        rows.iter()
+            .find(|r| r.set == set)
+            .map_or(0, |r| r.uav_epochs)
+    };
+    let _ = writeln!(
+        s,
+        "\n{} turn and {} straight UAV-epochs; errors in metres.",
+        n(TURN),
+        n(STRAIGHT)
+    );
+    s
 }
 
 #[cfg(test)]

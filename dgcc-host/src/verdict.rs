@@ -8,7 +8,12 @@
 //! best's, over the same Monte Carlo runs) includes 0. With one run there is
 //! no interval and only the ratio decides.
 
+use std::fmt::Write as _;
+
+use crate::consistency::cell_label;
+use crate::montecarlo::{Acc, SummaryRow, Task};
 use crate::stats::{self, BcaConfig};
+use crate::turns;
 
 /// Ratio to the best below which an algorithm counts as within reach.
 pub const RATIO: f64 = 1.02;
@@ -70,6 +75,157 @@ pub fn judge(entries: &[Entry<'_>], algo: &str, seed: u64) -> Option<Judgement> 
         diff_ci_m,
         within,
     })
+}
+
+/// The judgement of one algorithm in one cell of a task.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellVerdict {
+    /// The judged algorithm.
+    pub algo: String,
+    /// `None`: pooled over the UAVs.
+    pub uav: Option<usize>,
+    /// Period name.
+    pub period: String,
+    /// Its mean 3D error, m.
+    pub mean_m: f64,
+    /// The judgement.
+    pub judgement: Judgement,
+}
+
+/// Judges each of `algos` in every cell of `task` except the turn and
+/// straight sets (which have their own table); `summary` is the task's
+/// [`crate::montecarlo::summarise`] output. Each judged algorithm competes
+/// with the variants named in `pool` (`None`: every variant of the task),
+/// itself added. Cells with a non-finite mean are left out.
+pub fn cell_verdicts(
+    task: &Task<'_>,
+    accs: &[Acc],
+    summary: &[SummaryRow],
+    algos: &[&str],
+    pool: Option<&[&str]>,
+    seed: u64,
+) -> Vec<CellVerdict> {
+    let mut out = Vec::new();
+    for (c, cell) in task.cells.iter().enumerate() {
+        let period = &task.periods[cell.period].name;
+        if period == turns::TURN || period == turns::STRAIGHT {
+            continue;
+        }
+        let entries: Vec<Entry<'_>> = task
+            .variants
+            .iter()
+            .zip(accs)
+            .filter_map(|(v, acc)| {
+                let row = summary
+                    .iter()
+                    .find(|r| r.algo == v.name && r.uav == cell.uav && &r.period == period)?;
+                Some(Entry {
+                    algo: &v.name,
+                    mean_m: row.mean,
+                    runs: &acc.per_run[c],
+                })
+            })
+            .collect();
+        for &a in algos {
+            let field: Vec<Entry<'_>> = entries
+                .iter()
+                .filter(|e| e.algo == a || pool.is_none_or(|p| p.contains(&e.algo)))
+                .cloned()
+                .collect();
+            let Some(j) = judge(&field, a, seed ^ c as u64) else {
+                continue;
+            };
+            let mean_m = entries
+                .iter()
+                .find(|e| e.algo == a)
+                .map_or(f64::NAN, |e| e.mean_m);
+            out.push(CellVerdict {
+                algo: a.to_string(),
+                uav: cell.uav,
+                period: period.clone(),
+                mean_m,
+                judgement: j,
+            });
+        }
+    }
+    out
+}
+
+/// The verdict table of one scenario as Markdown: per cell, the best
+/// algorithm and, per judged algorithm, its ratio to the best and whether it
+/// is within 2 % of it; then the count of cells within.
+pub fn verdict_md(scenario: &str, rows: &[CellVerdict], runs: usize) -> String {
+    let mut algos: Vec<&str> = Vec::new();
+    for r in rows {
+        if !algos.contains(&r.algo.as_str()) {
+            algos.push(&r.algo);
+        }
+    }
+    let mut s = format!(
+        "#### {scenario}: within 2 % of the best ({runs} MC runs)\n\n\
+         A cell is within when its mean 3D error is at most {RATIO} x the best's, or the paired \
+         95 % BCa interval of its per-run difference to the best includes 0 (`~`).\n\n\
+         | cell | best | best mean (m) |"
+    );
+    for a in &algos {
+        let _ = write!(s, " {a} / best |");
+    }
+    s.push_str("\n|---|---|---|");
+    for _ in &algos {
+        s.push_str("---|");
+    }
+    s.push('\n');
+    let mut cells: Vec<(Option<usize>, &str)> = Vec::new();
+    for r in rows {
+        if !cells.contains(&(r.uav, r.period.as_str())) {
+            cells.push((r.uav, &r.period));
+        }
+    }
+    for &(uav, period) in &cells {
+        let first = rows
+            .iter()
+            .find(|r| r.uav == uav && r.period == period)
+            .map(|r| &r.judgement);
+        let Some(j0) = first else { continue };
+        let _ = write!(
+            s,
+            "| {} | {} | {:.3} |",
+            cell_label(uav, period),
+            j0.best,
+            j0.best_mean_m
+        );
+        for a in &algos {
+            match rows
+                .iter()
+                .find(|r| r.uav == uav && r.period == period && r.algo == *a)
+            {
+                Some(r) => {
+                    let j = &r.judgement;
+                    let mark = if j.ratio <= RATIO {
+                        " ok"
+                    } else if j.within {
+                        " ~"
+                    } else {
+                        " **no**"
+                    };
+                    let _ = write!(s, " {:.3}{mark} |", j.ratio);
+                }
+                None => s.push_str(" - |"),
+            }
+        }
+        s.push('\n');
+    }
+    s.push('\n');
+    for a in &algos {
+        let mine: Vec<&CellVerdict> = rows.iter().filter(|r| r.algo == *a).collect();
+        let within = mine.iter().filter(|r| r.judgement.within).count();
+        let _ = writeln!(
+            s,
+            "{a}: {within} of {} cells within 2 % of the best.",
+            mine.len()
+        );
+    }
+    s
 }
 
 #[cfg(test)]

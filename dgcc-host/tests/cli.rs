@@ -338,6 +338,8 @@ fn small_reproduce_writes_its_files() {
         "table5.md",
         "timing.md",
         "visibility.md",
+        "verdict.md",
+        "turns.md",
         "exp1/summary.csv",
         "exp4/runs.csv",
         "exp1-faults/summary.csv",
@@ -390,6 +392,37 @@ fn small_reproduce_writes_its_files() {
             "{}",
             p.display()
         );
+    }
+    // The verdict (Exp. 1 and every family) and the turn table.
+    let v = fs::read_to_string(o.join("verdict.md")).unwrap();
+    for name in [
+        "exp1",
+        "exp1-faults",
+        "faults-ref",
+        "faults-multi",
+        "faults-nlos",
+    ] {
+        assert!(
+            v.contains(&format!("#### {name}: within 2 % of the best (3 MC runs)")),
+            "{v}"
+        );
+    }
+    assert!(
+        v.contains("| dgcc-akf / best | dgcc-robust / best |"),
+        "{v}"
+    );
+    assert!(
+        v.contains("dgcc-robust: ") && v.contains(" cells within 2 % of the best."),
+        "{v}"
+    );
+    let t = fs::read_to_string(o.join("turns.md")).unwrap();
+    assert!(
+        t.contains("#### exp1: turn epochs and straight legs (3 MC runs)"),
+        "{t}"
+    );
+    let line = |a: &str| t.lines().any(|l| l.starts_with(&format!("| {a} | ")));
+    for a in ["s-ekf", "d-akf", "mcc-ekf", "dgcc-akf", "dgcc-robust"] {
+        assert!(line(a), "{a}: {t}");
     }
     let c = fs::read_to_string(o.join("exp3/consistency.csv")).unwrap();
     assert!(
