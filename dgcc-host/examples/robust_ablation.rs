@@ -2,7 +2,8 @@
 //!
 //! `cargo run --release -p dgcc-host --example robust_ablation -- [runs] [case]`
 //! with `case` one of `families` (the default: Exp. 1 and every fault
-//! family with the nine algorithms and the ablation variants; the ablation,
+//! family with the nine algorithms and the ablation variants, each mechanism
+//! switched from its default, `+links` on, the others off; the ablation,
 //! verdict and turn tables as Markdown), `ablation` (exp1-faults, each
 //! mechanism off with the others on, and all off), `replay`, `steps` (exp1 plus +15 m steps on UAV 3's ranges
 //! to BS1 and BS3 in [2000, 2500) and on BS0, the reference, in [3000, 3500)).
@@ -43,10 +44,11 @@ fn variants(ablation: bool) -> Vec<Variant> {
             f(&mut r);
             r
         };
+        // links is off by default (docs/algorithm.md §11.1): its row turns it on.
         v.push(variant(
-            "-links",
+            "+links",
             Algorithm::DgccRobust,
-            off(|r| r.links = false),
+            off(|r| r.links = true),
         ));
         v.push(variant(
             "-robust_weights",

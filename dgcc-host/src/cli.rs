@@ -937,14 +937,23 @@ pub const SIGMA_QP_VALUES: [f64; 4] = [10.0, 3.0, 1.0, 0.3];
 /// Swept parameter names.
 pub const SWEEP_PARAMS: [&str; 5] = ["alpha", "gamma", "lambda_min", "eta", "sigma_qp"];
 
-fn set_param(p: &mut Params<f64>, name: &str, v: f64) {
+/// Sets the swept parameter `name` (one of [`SWEEP_PARAMS`]) to `v`; any
+/// other name is an error, not a silent write to another field.
+fn set_param(p: &mut Params<f64>, name: &str, v: f64) -> Result<(), String> {
     match name {
         "alpha" => p.alpha = v,
         "gamma" => p.gamma = v,
         "lambda_min" => p.lambda_min = v,
         "eta" => p.eta = v,
-        _ => p.sigma_qp = v,
+        "sigma_qp" => p.sigma_qp = v,
+        _ => {
+            return Err(format!(
+                "unknown sweep parameter {name:?} (one of {})",
+                SWEEP_PARAMS.join(", ")
+            ));
+        }
     }
+    Ok(())
 }
 
 /// The sweep's variants: (parameter, value, variant).
@@ -958,7 +967,10 @@ pub fn sweep_variants() -> Vec<(&'static str, f64, Variant)> {
         };
         for &v in values {
             let mut p = Params::<f64>::default();
-            set_param(&mut p, name, v);
+            // SWEEP_PARAMS are exactly the names set_param knows.
+            if set_param(&mut p, name, v).is_err() {
+                continue;
+            }
             out.push((
                 name,
                 v,
@@ -1093,6 +1105,26 @@ fn sweep_md(points: &[crate::plots::SweepPoint], mc: u32, epochs: u32) -> String
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn set_param_knows_the_swept_names_and_refuses_others() {
+        for (i, name) in SWEEP_PARAMS.iter().enumerate() {
+            let mut p = Params::<f64>::default();
+            let v = 0.123 + i as f64;
+            set_param(&mut p, name, v).unwrap();
+            let got = [p.alpha, p.gamma, p.lambda_min, p.eta, p.sigma_qp];
+            assert_eq!(got[i], v, "{name}");
+            assert_eq!(got.iter().filter(|&&g| g == v).count(), 1, "{name}");
+        }
+        let mut p = Params::<f64>::default();
+        let e = set_param(&mut p, "sigma_qpp", 2.0).unwrap_err();
+        assert!(e.contains("unknown sweep parameter"), "{e}");
+        assert_eq!(p, Params::default());
+        assert_eq!(
+            sweep_variants().len(),
+            4 * SWEEP_VALUES.len() + SIGMA_QP_VALUES.len()
+        );
+    }
 
     #[test]
     fn algo_lists() {
