@@ -235,7 +235,7 @@ pub struct RobustParams<T> {
     /// Off by default: the ablation (docs/algorithm.md §11.1) shows that the
     /// innovation-based per-link estimate reads a turn's model lag as link
     /// noise (turn-epoch horizontal error 3.0 m against D-EKF's 1.8 m on
-    /// Exp. 1) and costs 8-20 % in normal periods, while it pays only
+    /// Exp. 1) and costs 10-22 % in normal periods, while it pays only
     /// against slowly varying NLOS-like biases.
     pub links: bool,
     /// `robust_weights`: IGG-III equivalent weights on standardised

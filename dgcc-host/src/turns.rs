@@ -257,6 +257,79 @@ mod tests {
         assert_eq!(late[1].epochs, vec![[0, 300], [560, 1000]]);
     }
 
+    /// Two UAVs, four epochs, two runs: UAV 0 turns at epochs 0-1, UAV 1 at
+    /// 2-3; the pooled turn set is {(0,0), (1,0), (2,1), (3,1)}.
+    #[test]
+    fn turn_table_pools_the_per_uav_sets_by_hand() {
+        use crate::montecarlo::{Acc, Grid, PeriodDef, Task, Variant, cells};
+        let grid = Grid {
+            uavs: 2,
+            epochs: vec![0, 1, 2, 3],
+            truth: vec![[0.0; 3]; 8],
+        };
+        let periods = vec![
+            PeriodDef {
+                name: TURN.into(),
+                uav: Some(0),
+                idx: vec![0, 1],
+            },
+            PeriodDef {
+                name: STRAIGHT.into(),
+                uav: Some(0),
+                idx: vec![2, 3],
+            },
+            PeriodDef {
+                name: TURN.into(),
+                uav: Some(1),
+                idx: vec![2, 3],
+            },
+            PeriodDef {
+                name: STRAIGHT.into(),
+                uav: Some(1),
+                idx: vec![0, 1],
+            },
+        ];
+        let cs = cells(&periods, 2);
+        let task = Task {
+            name: "t".into(),
+            grid: grid.clone(),
+            periods,
+            cells: cs.clone(),
+            variants: vec![Variant {
+                name: "a".into(),
+                algo: dgcc_core::Algorithm::DEkf,
+                params: dgcc_core::Params::default(),
+            }],
+            make: Box::new(
+                |_: u32| -> Result<(crate::engine::Prepared, crate::engine::Start), String> {
+                    Err("unused".into())
+                },
+            ),
+        };
+        let mut acc = Acc::new(&grid, &cs);
+        acc.runs = 2;
+        // Summed over 2 runs: horizontal RMS per (t, uav) = sqrt(h / 2),
+        // 3D = sqrt(v / 2). Turn set: h = 2, 8, 18, 32 -> 1, 2, 3, 4 m.
+        acc.sum_sq_h = vec![2.0, 50.0, 8.0, 50.0, 50.0, 18.0, 50.0, 32.0];
+        acc.sum_sq = acc.sum_sq_h.iter().map(|h| h * 4.0).collect();
+        let rows = turn_rows(&task, &[acc]).unwrap();
+        assert_eq!(rows.len(), 2);
+        let t = &rows[0];
+        assert_eq!((t.set, t.uav_epochs), (TURN, 4));
+        assert!((t.h_mean_m - 2.5).abs() < 1e-12);
+        // NumPy's linear P95 of [1, 2, 3, 4]: 3 + 0.85 = 3.85.
+        assert!((t.h_p95_m - 3.85).abs() < 1e-12);
+        assert!((t.mean_3d_m - 5.0).abs() < 1e-12 && (t.p95_3d_m - 7.7).abs() < 1e-12);
+        let st = &rows[1];
+        assert_eq!((st.set, st.uav_epochs), (STRAIGHT, 4));
+        assert!((st.h_mean_m - 5.0).abs() < 1e-12);
+        let md = turns_md("t", &rows, 2);
+        assert!(
+            md.contains("| a | 2.50 | 3.85 | 5.00 | 7.70 | 5.00 | 5.00 | 10.00 | 10.00 | 0.50 |"),
+            "{md}"
+        );
+    }
+
     #[test]
     fn heading_wraps_through_north() {
         assert!((wrap(2.0 * PI - 0.01) + 0.01).abs() < 1e-12);

@@ -232,6 +232,92 @@ pub fn verdict_md(scenario: &str, rows: &[CellVerdict], runs: usize) -> String {
 mod tests {
     use super::*;
 
+    /// Three variants in one pooled cell: the judged one is 1 % above the
+    /// best (within), the other 10 % (not); a turn cell is left out; with a
+    /// pool the best is sought among the pool and the judged only.
+    #[test]
+    fn cell_verdicts_judge_every_cell_but_the_turn_sets() {
+        use crate::montecarlo::{Acc, Grid, PeriodDef, SummaryRow, Task, Variant};
+        let grid = Grid {
+            uavs: 1,
+            epochs: vec![0, 1],
+            truth: vec![[0.0; 3]; 2],
+        };
+        let periods = vec![
+            PeriodDef {
+                name: "normal".into(),
+                uav: Some(0),
+                idx: vec![0, 1],
+            },
+            PeriodDef {
+                name: turns::TURN.into(),
+                uav: Some(0),
+                idx: vec![0],
+            },
+        ];
+        let cells = crate::montecarlo::cells(&periods, 1);
+        let v = |n: &str| Variant {
+            name: n.into(),
+            algo: dgcc_core::Algorithm::DEkf,
+            params: dgcc_core::Params::default(),
+        };
+        let task = Task {
+            name: "t".into(),
+            grid: grid.clone(),
+            periods,
+            cells: cells.clone(),
+            variants: vec![v("best"), v("near"), v("far")],
+            make: Box::new(
+                |_: u32| -> Result<(crate::engine::Prepared, crate::engine::Start), String> {
+                    Err("unused".into())
+                },
+            ),
+        };
+        let runs = [1.0, 1.2, 0.8, 1.1];
+        let accs: Vec<Acc> = [1.0, 1.01, 1.1]
+            .iter()
+            .map(|f| {
+                let mut a = Acc::new(&grid, &cells);
+                a.per_run = vec![runs.iter().map(|r| r * f).collect(); cells.len()];
+                a
+            })
+            .collect();
+        let summary: Vec<SummaryRow> = [("best", 2.0), ("near", 2.02), ("far", 2.2)]
+            .iter()
+            .flat_map(|&(algo, mean)| {
+                ["normal", turns::TURN].map(|period| SummaryRow {
+                    algo: algo.into(),
+                    uav: Some(0),
+                    period: period.into(),
+                    mean,
+                    p95: mean,
+                    ci95: None,
+                    cmp: None,
+                })
+            })
+            .collect();
+        let out = cell_verdicts(&task, &accs, &summary, &["near", "far"], None, 1);
+        assert_eq!(out.len(), 2);
+        assert!(
+            out.iter()
+                .all(|r| r.period == "normal" && r.judgement.best == "best")
+        );
+        assert!(out[0].judgement.within && (out[0].judgement.ratio - 1.01).abs() < 1e-12);
+        assert!(!out[1].judgement.within);
+        let md = verdict_md("t", &out, 4);
+        assert!(
+            md.contains("| normal, UAV1 | best | 2.000 | 1.010 ok | 1.100 **no** |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("near: 1 of 1 cells") && md.contains("far: 0 of 1 cells"),
+            "{md}"
+        );
+        // Pooled against "far" only, "near" is the best of its field.
+        let out = cell_verdicts(&task, &accs, &summary, &["near"], Some(&["far"]), 1);
+        assert_eq!(out[0].judgement.best, "near");
+    }
+
     #[test]
     fn ratio_and_paired_interval_decide() {
         let a = [1.0, 1.1, 0.9, 1.0, 1.05, 0.95];
