@@ -4,7 +4,7 @@
 # (twice: output and counts must be identical), compare the estimates with
 # dgcc-core on the host (tests/tests/firmware.rs: bit-identical to host f32,
 # within 1 cm of host f64), run the `sweep` build (the other seven
-# algorithms, DGCC-AKF at L = 2 and 4; hashes checked against the host),
+# algorithms, dgcc-robust, DGCC-AKF at L = 2 and 4; hashes checked against the host),
 # check the exit codes of the panic/HardFault self-tests, print sizes, and
 # run the M33 (an505) and M0 (thumbv6m; on an385, see README) builds.
 # Works from a fresh clone on Debian 12 as root (CI=true, no stdin).
@@ -95,7 +95,7 @@ arm-none-eabi-size target/thumbv7em-none-eabihf/release-s/dgcc-fw
 
 # --- sweep: the other algorithms and swarm sizes ----------------------------
 if [[ "${DGCC_FW_SWEEP:-1}" != 0 ]]; then
-    log "sweep build (8 algorithms at L = 3, DGCC-AKF at L = 2 and 4)"
+    log "sweep build (8 algorithms and dgcc-robust at L = 3, DGCC-AKF at L = 2 and 4)"
     run sweep 0 --features sweep
     grep -E '^(UAVEPOCH|CHECK|RUNSTACK) ' "$out/sweep.out"
     [[ "$(grep '^EST ' "$out/sweep.out" | md5sum)" == "$(grep '^EST ' "$out/m4-a.out" | md5sum)" ]] \

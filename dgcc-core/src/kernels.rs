@@ -529,3 +529,212 @@ pub(crate) fn symmetrize<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) {
         }
     }
 }
+
+/// The kernels against nalgebra's dense `Cholesky`, inverse and products on
+/// random symmetric positive definite matrices (well and ill conditioned),
+/// in `f64` and `f32`; tolerances scale with the condition number.
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use proptest::prelude::*;
+    use std::vec::Vec;
+
+    /// A random SPD matrix `Q diag(lambda) Q^T` with `lambda` spread
+    /// log-uniformly over `[1 / cond, 1]` and `Q` a product of three
+    /// Householder reflections of random vectors (orthogonal).
+    fn spd<const N: usize>(seed: &[f64], cond: f64) -> SMatrix<f64, N, N> {
+        let mut q = SMatrix::<f64, N, N>::identity();
+        for r in 0..3 {
+            let v = SVector::<f64, N>::from_fn(|i, _| {
+                seed[(i * 5 + r * 11) % seed.len()] + 0.01 * (i + r) as f64
+            });
+            let h = SMatrix::<f64, N, N>::identity() - v * v.transpose() * (2.0 / v.norm_squared());
+            q *= h;
+        }
+        let lam = SVector::<f64, N>::from_fn(|i, _| {
+            let t = if N == 1 {
+                0.0
+            } else {
+                i as f64 / (N - 1) as f64
+            };
+            cond.powf(-t)
+        });
+        let a = q * SMatrix::<f64, N, N>::from_diagonal(&lam) * q.transpose();
+        (a + a.transpose()) * 0.5
+    }
+
+    fn rel<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>, b: &SMatrix<f64, R, C>) -> f64 {
+        (a - b).norm() / b.norm().max(f64::MIN_POSITIVE)
+    }
+
+    fn wide<T: Real, const R: usize, const C: usize>(a: &SMatrix<T, R, C>) -> SMatrix<f64, R, C> {
+        a.map(|v| v.to_f64())
+    }
+
+    fn lower<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+        SMatrix::from_fn(|i, j| if i >= j { a[(i, j)] } else { 0.0 })
+    }
+
+    /// Cholesky factor, inverse (in place and from the factor) and solve of
+    /// one matrix in precision `T`, against nalgebra in f64 on the same
+    /// (rounded) matrix; `eps` is `T`'s unit roundoff.
+    fn check<T: Real, const N: usize>(a64: &SMatrix<f64, N, N>, cond: f64, eps: f64) {
+        let a = a64.map(T::lit);
+        let ad = wide(&a);
+        let reference = ad.cholesky().expect("SPD by construction");
+        let tol = 50.0 * N as f64 * cond * eps;
+        // Factor: in place and into, identical; lower triangle = nalgebra's L
+        // (the factor's forward error grows like sqrt(cond)).
+        let mut l = a;
+        assert!(cholesky(&mut l));
+        let mut l2 = SMatrix::<T, N, N>::zeros();
+        assert!(cholesky_into(&a, &mut l2));
+        for j in 0..N {
+            for i in j..N {
+                assert_eq!(l[(i, j)], l2[(i, j)]);
+            }
+        }
+        let e = rel(&lower(&wide(&l)), &reference.l());
+        let tol_l = 50.0 * N as f64 * cond.sqrt() * eps;
+        assert!(e <= tol_l, "L: {e:e} > {tol_l:e} (cond {cond:e})");
+        // Inverse: symmetric, equal both ways, against nalgebra's.
+        let mut inv = SMatrix::<T, N, N>::zeros();
+        inverse_from_cholesky(&l, &mut inv);
+        let mut inv2 = l;
+        invert_cholesky(&mut inv2);
+        assert_eq!(inv, inv2);
+        assert_eq!(inv, inv.transpose());
+        let e = rel(&wide(&inv), &reference.inverse());
+        assert!(e <= tol, "inverse: {e:e} > {tol:e} (cond {cond:e})");
+        // Solve: residual small relative to |A| |x| (backward stable).
+        let b = SVector::<T, N>::from_fn(|i, _| T::lit(1.0 + i as f64 * 0.25));
+        let x = wide(&cholesky_solve(&l, &b));
+        let r = (ad * x - wide(&b)).norm() / (ad.norm() * x.norm());
+        assert!(r <= 50.0 * N as f64 * eps, "solve residual {r:e}");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn factor_inverse_solve_match_nalgebra(
+            seed in proptest::collection::vec(-1.0f64..1.0, 37),
+            log_cond in 0.0f64..8.0,
+        ) {
+            let cond = 10f64.powf(log_cond);
+            check::<f64, 6>(&spd::<6>(&seed, cond), cond, f64::EPSILON);
+            check::<f64, 12>(&spd::<12>(&seed, cond), cond, f64::EPSILON);
+            check::<f64, 18>(&spd::<18>(&seed, cond), cond, f64::EPSILON);
+            // f32: condition numbers up to 1e4 (beyond, f32 has few digits left).
+            let c32 = 10f64.powf(log_cond / 2.0);
+            check::<f32, 6>(&spd::<6>(&seed, c32), c32, f32::EPSILON as f64);
+            check::<f32, 18>(&spd::<18>(&seed, c32), c32, f32::EPSILON as f64);
+        }
+
+        /// H products, the leading-block factor of the innovation
+        /// covariance, the gain and the Joseph update against their dense
+        /// formulas (rows beyond `m`: H zero, R identity).
+        #[test]
+        fn gain_and_joseph_match_the_dense_formulas(
+            seed in proptest::collection::vec(-1.0f64..1.0, 37),
+            dirs in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 7),
+            peers in proptest::collection::vec(proptest::option::of(0u8..3), 7),
+            m in 1usize..=7,
+            own in 0usize..3,
+        ) {
+            const N: usize = 18;
+            const M: usize = 7;
+            let p = spd::<N>(&seed, 1e3) * 4.0;
+            let spec: Vec<([f64; 3], Option<u8>)> = dirs
+                .iter()
+                .zip(&peers)
+                .take(m)
+                .map(|(&(a, b, c), &pe)| ([a, b, c + 1.5], pe.filter(|&q| q as usize != own)))
+                .collect();
+            let rows = Rows::<f64, M>::for_test(own, &spec);
+            let mut h = SMatrix::<f64, M, N>::zeros();
+            for r in 0..m {
+                let mut row = [0.0; N];
+                rows.h_row(r, &mut row);
+                for (c, v) in row.iter().enumerate() {
+                    h[(r, c)] = *v;
+                }
+            }
+            let mut rmat = SMatrix::<f64, M, M>::identity();
+            for i in 0..m {
+                rmat[(i, i)] = 0.5 + i as f64 * 0.1;
+                if i > 0 {
+                    rmat[(i, i - 1)] = 0.1;
+                    rmat[(i - 1, i)] = 0.1;
+                }
+            }
+            let pht = xht(&p, &rows);
+            prop_assert!(rel(&pht, &(p * h.transpose())) < 1e-13);
+            let hph = h_cols(&rows, &pht);
+            prop_assert!(rel(&hph, &(h * p * h.transpose())) < 1e-13);
+            let sd = h * p * h.transpose() + rmat;
+            // S's factor over the leading m x m block (rows beyond: identity).
+            let mut s = hph + rmat;
+            prop_assert!(cholesky_m(&mut s, m));
+            let ls = sd.cholesky().unwrap().l();
+            let mut lm = lower(&s);
+            for i in m..M {
+                for j in 0..M {
+                    lm[(i, j)] = if i == j { 1.0 } else { 0.0 };
+                }
+            }
+            prop_assert!(rel(&lm, &ls) < 1e-12);
+            // K = P H^T S^-1.
+            let k = gain(&pht, &s, m);
+            let kr = pht * sd.try_inverse().unwrap();
+            prop_assert!(rel(&k, &kr) < 1e-11);
+            // Joseph: (I - K H) P (I - K H)^T + K R K^T, exactly symmetric.
+            let mut out = SMatrix::<f64, N, N>::zeros();
+            joseph(&p, &pht, &k, &rmat, &rows, &mut out);
+            let a = SMatrix::<f64, N, N>::identity() - kr * h;
+            let jr = a * p * a.transpose() + kr * rmat * kr.transpose();
+            prop_assert!(rel(&out, &jr) < 1e-11);
+            prop_assert_eq!(out, out.transpose());
+        }
+    }
+
+    /// Not positive definite: an indefinite matrix, a zero pivot, a NaN, an
+    /// infinity; the small leading-block factor likewise; and a hand case.
+    #[test]
+    fn factorisations_refuse_what_is_not_positive_definite() {
+        let base = spd::<6>(&[0.3, -0.7, 0.1, 0.9, -0.2], 10.0);
+        let mut indefinite = base;
+        indefinite[(3, 3)] = -1.0;
+        let mut singular = SMatrix::<f64, 6, 6>::identity();
+        singular[(5, 5)] = 0.0;
+        let mut nan = base;
+        nan[(2, 4)] = f64::NAN;
+        nan[(4, 2)] = f64::NAN;
+        let mut inf = base;
+        inf[(0, 0)] = f64::INFINITY;
+        for bad in [indefinite, singular, nan, inf] {
+            let mut a = bad;
+            assert!(!cholesky(&mut a));
+            let mut l = SMatrix::zeros();
+            assert!(!cholesky_into(&bad, &mut l));
+            let mut a = bad;
+            assert!(!cholesky_m(&mut a, 6));
+        }
+        // Only the leading block counts for `cholesky_m`.
+        let mut a = SMatrix::<f64, 6, 6>::identity();
+        a[(4, 4)] = -1.0;
+        assert!(cholesky_m(&mut a, 4));
+        let mut a = SMatrix::<f64, 6, 6>::identity();
+        a[(4, 4)] = -1.0;
+        assert!(!cholesky_m(&mut a, 5));
+        // [[4, 2], [2, 3]] in a 6x6 identity: L = [[2, 0], [1, sqrt 2]].
+        let mut a = SMatrix::<f64, 6, 6>::identity();
+        a[(0, 0)] = 4.0;
+        a[(0, 1)] = 2.0;
+        a[(1, 0)] = 2.0;
+        a[(1, 1)] = 3.0;
+        assert!(cholesky(&mut a));
+        assert_eq!((a[(0, 0)], a[(1, 0)], a[(1, 1)]), (2.0, 1.0, 2f64.sqrt()));
+    }
+}

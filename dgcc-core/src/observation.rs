@@ -133,6 +133,20 @@ impl<T: Real, const M: usize> Rows<T, M> {
         }
     }
 
+    /// Rows with the given directions and peers (test support for the
+    /// kernels' tests; residuals zero, no reference).
+    #[cfg(test)]
+    pub(crate) fn for_test(own: usize, rows: &[([T; 3], Option<u8>)]) -> Self {
+        let mut out = Self::empty(own);
+        for (i, (g, peer)) in rows.iter().take(M).enumerate() {
+            out.g[i] = *g;
+            out.peer[i] = peer.unwrap_or(NO_PEER);
+            out.m = i + 1;
+        }
+        out.m_uu = rows.iter().take(M).filter(|r| r.1.is_some()).count();
+        out
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.m

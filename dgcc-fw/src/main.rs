@@ -2,8 +2,8 @@
 //!
 //! Flies dgcc-core's DGCC-AKF (L = 3, B = 6, `f32`) over the slice embedded
 //! in flash (`data/slice.bin`), printing every estimate and the cost of
-//! every phase; with the `sweep` feature also the other seven algorithms and
-//! DGCC-AKF at L = 2 and 4. Then prints the sizes, stack high-water marks
+//! every phase; with the `sweep` feature also the other seven algorithms,
+//! dgcc-robust, and DGCC-AKF at L = 2 and 4. Then prints the sizes, stack high-water marks
 //! and static RAM, and exits through semihosting with the exit code. The
 //! output line format is documented in README.md.
 #![no_std]
@@ -24,7 +24,7 @@ const EXIT_UNEXPECTED_IRQ: i32 = 4;
 const EXIT_PANIC: i32 = 101;
 
 /// The configurations, in run order; index = `Config::cfg`.
-const CONFIGS: [swarm::Config; 10] = {
+const CONFIGS: [swarm::Config; 11] = {
     use dgcc_core::Algorithm::*;
     const fn c(
         cfg: usize,
@@ -50,6 +50,7 @@ const CONFIGS: [swarm::Config; 10] = {
         c(7, MccEkf, 3, "mcc-ekf@3"),
         c(8, DgccAkf, 2, "dgcc-akf@2"),
         c(9, DgccAkf, 4, "dgcc-akf@4"),
+        c(10, DgccRobust, 3, "dgcc-robust@3"),
     ]
 };
 
@@ -153,6 +154,7 @@ fn run_all(meter: &mut meter::Meter, s: &slice::Slice) -> i32 {
         run_config::<7>,
         run_config::<8>,
         run_config::<9>,
+        run_config::<10>,
     ] {
         if code != 0 {
             break;

@@ -155,6 +155,7 @@ fn sweep_hashes(s: &Slice) -> Vec<(&'static str, u32, f64)> {
         ("dg-akf@3", Algorithm::DgAkf),
         ("vbakf@3", Algorithm::Vbakf),
         ("mcc-ekf@3", Algorithm::MccEkf),
+        ("dgcc-robust@3", Algorithm::DgccRobust),
     ] {
         let (h, w) = coop3(algo);
         out.push((name, h, w));
@@ -253,7 +254,7 @@ fn target_agrees_with_host() {
             .find(|(n, _, _)| n == name)
             .unwrap_or_else(|| panic!("unknown configuration {name}"));
         println!(
-            "{name:11} target hash {h:08x} host f32 {hh:08x} {}; host f32 vs f64 worst {:.3} mm",
+            "{name:13} target hash {h:08x} host f32 {hh:08x} {}; host f32 vs f64 worst {:.3} mm",
             if h == hh { "identical" } else { "DIFFER" },
             w * 1e3
         );
@@ -261,6 +262,7 @@ fn target_agrees_with_host() {
         // target's `libm::expf` may differ in the last bit, so its f32 track
         // is not expected to be bit-identical (every other configuration
         // uses only +, -, *, / and correctly rounded sqrt).
+        assert!(*w < 0.01, "{name}: host f32 vs f64 {w} m");
         if *name == "mcc-ekf@3" {
             continue;
         }
