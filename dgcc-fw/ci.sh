@@ -50,11 +50,14 @@ elf=target/thumbv7em-none-eabihf/release/dgcc-fw
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 
-# run NAME EXPECTED_CODE [cargo args...]: cargo run, stdout/stderr to $out.
+# run NAME EXPECTED_CODE [cargo args...]: cargo run (release unless the
+# args name a profile), stdout/stderr to $out.
 run() {
     local name="$1" want="$2"; shift 2
     local rc=0
-    cargo run --release -q "$@" >"$out/$name.out" 2>"$out/$name.err" </dev/null || rc=$?
+    local profile=(--release)
+    [[ " $* " == *" --profile "* ]] && profile=()
+    cargo run "${profile[@]}" -q "$@" >"$out/$name.out" 2>"$out/$name.err" </dev/null || rc=$?
     if [[ $rc -ne $want ]]; then
         log "FAIL: $name exited $rc, expected $want"
         tail -n 20 "$out/$name.out" "$out/$name.err" >&2
@@ -118,9 +121,9 @@ if [[ "${DGCC_FW_HOST_TEST:-1}" != 0 ]]; then
 fi
 
 # --- failure paths must exit non-zero ---------------------------------------
-run panic 101 --features selftest-panic
+run panic 101 --profile selftest --features selftest-panic
 grep -q '^PANIC ' "$out/panic.out" || { log "FAIL: no PANIC line"; exit 1; }
-run hardfault 3 --features selftest-fault
+run hardfault 3 --profile selftest --features selftest-fault
 grep -q '^FAULT ' "$out/hardfault.out" || { log "FAIL: no FAULT line"; exit 1; }
 
 # --- other cores: M33 on mps2-an505, M0 (thumbv6m) -------------------------

@@ -6,7 +6,8 @@
 //! inversion per neighbour.
 
 use crate::kernels::{
-    axpy, cholesky, cholesky_into, cholesky_solve, col_of, invert_cholesky, symmetrize,
+    axpy, cholesky, cholesky_into, cholesky_solve, col_of, inverse_from_cholesky, invert_cholesky,
+    symmetrize,
 };
 use crate::real::Real;
 use nalgebra::{SMatrix, SVector};
@@ -182,6 +183,11 @@ impl<T: Real, const N: usize> Checked<T, N> {
         })
     }
 
+    /// Empties the slot (sender 255: fusion refuses it).
+    pub fn clear(&mut self) {
+        self.0.sender = u8::MAX;
+    }
+
     /// The message to decode into; the caller restores the invariant
     /// (content checked, or sender 255).
     pub(crate) fn slot(&mut self) -> &mut Message<T, N> {
@@ -227,26 +233,54 @@ impl<T: Real, const N: usize> Incoming<T, N> for Checked<T, N> {
     }
 }
 
-/// The outcome of [`fast_ci`].
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Fused<T, const N: usize> {
-    pub x: SVector<T, N>,
-    pub p: SMatrix<T, N, N>,
+/// A [`Checked`] message or a reference to one: what
+/// [`crate::Node::fuse_checked`] takes (sealed: only these two).
+pub trait CheckedRef<T, const N: usize>: Incoming<T, N> + sealed::Sealed {}
+
+impl<T: Real, const N: usize> CheckedRef<T, N> for Checked<T, N> {}
+impl<T: Real, const N: usize> CheckedRef<T, N> for &Checked<T, N> {}
+
+/// A reference to a checked message (a caller that keeps its messages in
+/// fixed slots passes `&[&own, &decoded[0], ...]`: no message is copied).
+impl<T: Real, const N: usize> Incoming<T, N> for &Checked<T, N> {
+    fn incoming(&self) -> &Message<T, N> {
+        &self.0
+    }
+    fn content_checked(&self) -> bool {
+        true
+    }
+}
+
+mod sealed {
+    pub trait Sealed {}
+    impl<T, const N: usize> Sealed for super::Checked<T, N> {}
+    impl<T, const N: usize> Sealed for &super::Checked<T, N> {}
+}
+
+/// Why [`fast_ci`] did not fuse.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum FastCiFailure {
+    /// The fused information is not positive definite: `p` is untouched.
+    NotPositiveDefinite,
+    /// The fused state or covariance is not finite: `p` is garbage and the
+    /// caller restores it.
+    NonFinite,
 }
 
 /// Fast CI over `own` and `others` (already checked), spec §6:
 /// `w_j = (1/tr P^j) / sum_r (1/tr P^r)`, `P_CI^-1 = sum_j w_j Y_j`,
 /// `x_CI = x_own + P_CI sum_j w_j Y_j (x_j - x_own)`, sums over `own` first
 /// then `others` in the order given (ascending sender). Writes the weights
-/// into `weights` in the same order. `None` if the fused information is not
-/// positive definite or a result is not finite.
+/// into `weights` in the same order and the fused covariance `P_CI` into
+/// `p` (in place: no copy of the 18x18 result); returns the fused state.
 pub(crate) fn fast_ci<'a, T: Real, const N: usize>(
     own: &Message<T, N>,
     others: impl Iterator<Item = &'a Message<T, N>> + Clone,
     weights: impl FnMut(usize, T),
-) -> Option<Fused<T, N>> {
+    p: &mut SMatrix<T, N, N>,
+) -> Result<SVector<T, N>, FastCiFailure> {
     // A scale of exactly 1 leaves every product bit-identical.
-    fast_ci_scaled(own, others, |_| T::one(), weights)
+    fast_ci_scaled(own, others, |_| T::one(), weights, p)
 }
 
 /// [`fast_ci`] with the Fast CI weight of every source multiplied by
@@ -258,7 +292,8 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
     others: impl Iterator<Item = &'a Message<T, N>> + Clone,
     scale: impl Fn(usize) -> T,
     mut weights: impl FnMut(usize, T),
-) -> Option<Fused<T, N>> {
+    p: &mut SMatrix<T, N, N>,
+) -> Result<SVector<T, N>, FastCiFailure> {
     let mut inv_sum = T::one() / own.trace_p;
     for o in others.clone() {
         inv_sum += (T::one() / o.trace_p) * scale(o.sender as usize);
@@ -279,15 +314,15 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
     }
     symmetrize(&mut y);
     if !cholesky(&mut y) {
-        return None;
+        return Err(FastCiFailure::NotPositiveDefinite);
     }
     let dx = cholesky_solve(&y, &b);
-    invert_cholesky(&mut y);
+    inverse_from_cholesky(&y, p);
     let x = own.x + dx;
-    if !(crate::kernels::all_finite(x.as_slice()) && crate::kernels::all_finite(y.as_slice())) {
-        return None;
+    if !(crate::kernels::all_finite(x.as_slice()) && crate::kernels::all_finite(p.as_slice())) {
+        return Err(FastCiFailure::NonFinite);
     }
-    Some(Fused { x, p: y })
+    Ok(x)
 }
 
 /// Containment test of a neighbour's message against the own estimate

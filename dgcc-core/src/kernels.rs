@@ -484,6 +484,24 @@ fn inverse_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) {
     mirror_slice::<T, N>(s);
 }
 
+/// `out = L L^T` from the factor of [`cholesky`] (its lower triangle; the
+/// strict upper triangle of `l` is not read), symmetric by construction.
+pub(crate) fn product_llt<T: Real, const N: usize>(
+    l: &SMatrix<T, N, N>,
+    out: &mut SMatrix<T, N, N>,
+) {
+    for j in 0..N {
+        for i in j..N {
+            let mut s = T::zero();
+            for k in 0..=j {
+                s += l[(i, k)] * l[(j, k)];
+            }
+            out[(i, j)] = s;
+            out[(j, i)] = s;
+        }
+    }
+}
+
 /// Copies the upper triangle onto the lower one (column-major `N x N`).
 #[inline(always)]
 fn mirror_slice<T: Real, const N: usize>(s: &mut [T]) {
@@ -605,6 +623,11 @@ mod tests {
         invert_cholesky(&mut inv2);
         assert_eq!(inv, inv2);
         assert_eq!(inv, inv.transpose());
+        let mut back = SMatrix::<T, N, N>::zeros();
+        product_llt(&l, &mut back);
+        assert_eq!(back, back.transpose());
+        let e = rel(&wide(&back), &ad);
+        assert!(e <= 50.0 * N as f64 * eps, "L L^T: {e:e}");
         let e = rel(&wide(&inv), &reference.inverse());
         assert!(e <= tol, "inverse: {e:e} > {tol:e} (cond {cond:e})");
         // Solve: residual small relative to |A| |x| (backward stable).

@@ -65,7 +65,7 @@ pub use config::{
     RobustParams, Variant,
 };
 pub use error::{ConfigError, Error};
-pub use fusion::{Checked, Incoming, Message, Rejection, Rejections};
+pub use fusion::{Checked, CheckedRef, Incoming, Message, Rejection, Rejections};
 pub use node::{
     Estimate, FuseOutcome, FuseReport, GroupReport, Kinematic, Node, PredictReport, UpdateOutcome,
     UpdateReport,

@@ -10,7 +10,8 @@ use crate::config::{Algorithm, LocalUpdate, NoiseModel, Params, Variant};
 use crate::error::Error;
 use crate::fmt::{alert, trace};
 use crate::fusion::{
-    Checked, Incoming, Message, Rejection, Rejections, containment_scale, fast_ci, fast_ci_scaled,
+    Checked, FastCiFailure, Incoming, Message, Rejection, Rejections, containment_scale, fast_ci,
+    fast_ci_scaled,
 };
 use crate::motion;
 use crate::noise;
@@ -522,27 +523,32 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
 
     /// The own term of the fusion: `Y = P^-1` from the update's factor.
     fn own_message(&self) -> Option<Message<T, N>> {
+        let mut out = Message {
+            sender: 0,
+            epoch: 0,
+            x: SVector::zeros(),
+            info: SMatrix::zeros(),
+            trace_p: T::zero(),
+        };
+        self.own_message_into(&mut out).then_some(out)
+    }
+
+    /// [`Node::own_message`] written into `out` (no 18x18 copy); `false`
+    /// (and `out` unspecified) when there is none.
+    fn own_message_into(&self, out: &mut Message<T, N>) -> bool {
         if !self.factor_ok {
-            return None;
+            return false;
         }
         let trace_p = self.p.trace();
         if !trace_p.finite() {
-            return None;
+            return false;
         }
-        let mut out = Some(Message {
-            sender: self.id as u8,
-            epoch: self.epoch,
-            x: self.x,
-            info: SMatrix::zeros(),
-            trace_p,
-        });
-        if let Some(m) = &mut out {
-            crate::kernels::inverse_from_cholesky(&self.factor, &mut m.info);
-            if !crate::kernels::all_finite(m.info.as_slice()) {
-                return None;
-            }
-        }
-        out
+        out.sender = self.id as u8;
+        out.epoch = self.epoch;
+        out.x = self.x;
+        out.trace_p = trace_p;
+        crate::kernels::inverse_from_cholesky(&self.factor, &mut out.info);
+        crate::kernels::all_finite(out.info.as_slice())
     }
 
     /// The node's own message of this epoch, recognised by sender, epoch,
@@ -577,6 +583,19 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         }
     }
 
+    /// [`Node::checked_message`] written into `slot` in place, for callers
+    /// that keep their messages in fixed slots (the firmware: no copy of the
+    /// message). `false` when there is none (before the update, or the
+    /// update's factor failed); `slot` is then left empty (sender 255,
+    /// which fusion refuses), so it never holds an unchecked message.
+    pub fn message_into(&self, slot: &mut Checked<T, N>) -> bool {
+        let ok = self.phase == Phase::Updated && self.own_message_into(slot.slot());
+        if !ok {
+            slot.clear();
+        }
+        ok
+    }
+
     fn check_header(&self, msg: &Message<T, N>) -> Result<(), Rejection> {
         if msg.sender as usize >= L {
             return Err(Rejection::UnknownSender);
@@ -607,8 +626,13 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
 
     /// [`Node::fuse`] over [`Checked`] messages (from the wire receiver,
     /// which checked their content on decoding, or from
-    /// [`Node::checked_message`]): their content is not factorised again.
-    pub fn fuse_checked(&mut self, messages: &[Checked<T, N>]) -> Result<FuseReport<T, L>, Error> {
+    /// [`Node::checked_message`], [`Node::message_into`]): their content is
+    /// not factorised again. Takes the messages or references to them
+    /// (`&[&Checked]`, for callers that keep messages in fixed slots).
+    pub fn fuse_checked<C: crate::fusion::CheckedRef<T, N>>(
+        &mut self,
+        messages: &[C],
+    ) -> Result<FuseReport<T, L>, Error> {
         self.fuse_incoming(messages)
     }
 
@@ -674,7 +698,15 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 *slot = w;
             }
         };
+        if !self.factor_ok {
+            // No factor of the local posterior: no own term can be formed
+            // (a message that claims to be it is not), and the fused
+            // covariance below could not be restored on failure.
+            report.outcome = FuseOutcome::FusedNotPositiveDefinite;
+            return Ok(report);
+        }
         let rp = &self.params.robust;
+        // The fused covariance is written straight into `self.p`.
         let fused = if self.variant.local == LocalUpdate::Robust && rp.containment {
             // Containment (spec §11 [design]): each neighbour's UAV blocks
             // against the own posterior; the message's CI weight is scaled.
@@ -685,17 +717,22 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                     .map_or(T::zero(), |(c, _)| c);
             }
             report.containment = Some(scale);
-            fast_ci_scaled(own, others, |j| scale[j % L], set_weight)
+            fast_ci_scaled(own, others, |j| scale[j % L], set_weight, &mut self.p)
         } else {
-            fast_ci(own, others, set_weight)
+            fast_ci(own, others, set_weight, &mut self.p)
         };
         match fused {
-            Some(f) => {
-                self.x = f.x;
-                self.p = f.p;
+            Ok(x) => {
+                self.x = x;
                 report.outcome = FuseOutcome::Fused;
             }
-            None => {
+            Err(failure) => {
+                if failure == FastCiFailure::NonFinite {
+                    // `self.p` was overwritten: the local posterior again,
+                    // from its factor (P = L L^T: SPD, equal to it up to
+                    // rounding).
+                    crate::kernels::product_llt(&self.factor, &mut self.p);
+                }
                 report.weights = [T::zero(); L];
                 report.outcome = FuseOutcome::FusedNotPositiveDefinite;
             }

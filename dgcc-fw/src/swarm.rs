@@ -121,16 +121,19 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
                 .map_err(|_| fail("Node::new", 0, i))?,
         );
     }
-    let mut own: [Option<Checked<f32, N>>; L] = [None; L];
+    // Every message lives in a fixed slot and is written in place (the own
+    // message by `Node::message_into`, the others by the decoder); fusion
+    // takes references to the slots, so no 1.4 KB message is ever copied.
+    let mut own = [Checked::<f32, N>::empty(); L];
+    let mut decoded = [Checked::<f32, N>::empty(); L];
     let mut frames = [link::Frame::EMPTY; L];
     let mut receivers = [const { dgcc_core::wire::Receiver::<L>::new() }; L];
-    let mut inbox: heapless::Vec<Checked<f32, N>, L> = heapless::Vec::new();
     let mut sum = Summary {
         state_bytes: core::mem::size_of_val(&nodes)
             + core::mem::size_of_val(&own)
+            + core::mem::size_of_val(&decoded)
             + core::mem::size_of_val(&frames)
-            + core::mem::size_of_val(&receivers)
-            + core::mem::size_of_val(&inbox),
+            + core::mem::size_of_val(&receivers),
         hash: FNV_INIT,
         ..Summary::default()
     };
@@ -154,19 +157,20 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
             });
             cost[i].update = n;
             r.map_err(|_| fail("update", k, i))?;
-            let (m, n) =
-                meter.measure_n(region::id(CFG, region::MESSAGE), || node.checked_message());
+            let slot = &mut own[i];
+            let (has, n) =
+                meter.measure_n(region::id(CFG, region::MESSAGE), || node.message_into(slot));
             cost[i].message = n;
-            own[i] = m;
             let frame = &mut frames[i];
-            let (r, n) =
-                meter.measure_n(region::id(CFG, region::ENCODE_DECODE), || match &own[i] {
-                    Some(m) => frame.encode(m.message()),
-                    None => {
-                        frame.clear();
-                        Ok(())
-                    }
-                });
+            let m = &own[i];
+            let (r, n) = meter.measure_n(region::id(CFG, region::ENCODE_DECODE), || {
+                if has {
+                    frame.encode(m.message())
+                } else {
+                    frame.clear();
+                    Ok(())
+                }
+            });
             cost[i].wire = n;
             r.map_err(|e| {
                 e.report();
@@ -178,21 +182,15 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
             let Some(node) = nodes[i].as_mut() else {
                 return Err(fail("no node", k, i));
             };
-            inbox.clear();
-            if let Some(m) = &own[i] {
-                let _ = inbox.push(*m);
-            }
             let rx = &mut receivers[i];
+            let slots = &mut decoded;
             let (r, n) = meter.measure_n(region::id(CFG, region::ENCODE_DECODE), || {
-                for (j, f) in frames.iter().enumerate() {
-                    if j != i && !f.is_empty() {
-                        // Decode straight into the inbox slot (no copy of
-                        // the 1380-byte message).
-                        if inbox.push(Checked::empty()).is_ok()
-                            && let Some(slot) = inbox.last_mut()
-                        {
-                            f.decode_into::<L, N>(rx, slot)?;
-                        }
+                for (j, (f, slot)) in frames.iter().zip(slots.iter_mut()).enumerate() {
+                    if j == i || f.is_empty() {
+                        slot.clear();
+                    } else {
+                        // Decoded straight into its slot (no copy).
+                        f.decode_into::<L, N>(rx, slot)?;
                     }
                 }
                 Ok::<(), link::LinkError>(())
@@ -202,6 +200,14 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
                 e.report();
                 fail("decode", k, i)
             })?;
+            // The own message (if any) and the decoded ones, by reference.
+            let mut inbox: heapless::Vec<&Checked<f32, N>, L> = heapless::Vec::new();
+            for (j, m) in decoded.iter().enumerate() {
+                let m = if j == i { &own[i] } else { m };
+                if m.message().sender != u8::MAX {
+                    let _ = inbox.push(m);
+                }
+            }
             let (r, n) = meter.measure_n(region::id(CFG, region::FUSION), || {
                 node.fuse_checked(&inbox)
             });
