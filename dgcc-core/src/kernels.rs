@@ -372,8 +372,12 @@ fn cholesky_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) -> boo
         )
     };
     let s = &mut s[..N * N];
+    let src = src.map(|a| &a[..N * N]);
     for j in 0..N {
-        let mut col = [T::zero(); N];
+        // Chunks of rows r0.. of column j, each summed in registers and
+        // stored straight into column j (rows above j in the first chunk
+        // land in the strict upper triangle, which is garbage by contract
+        // and was read at an earlier column).
         let mut r0 = (j / CHUNK) * CHUNK;
         while r0 < N {
             let mut init = [T::zero(); CHUNK];
@@ -382,6 +386,7 @@ fn cholesky_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) -> boo
                     Some(a) => a,
                     None => s,
                 };
+                // Row j of the input's upper triangle, from column max(r0, j).
                 for (i, v) in init.iter_mut().enumerate() {
                     let r = r0 + i;
                     if r >= j {
@@ -390,18 +395,18 @@ fn cholesky_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) -> boo
                 }
             }
             let acc = chunk_sum(s, N, init, r0, 0..j, |k| -s[k * N + j]);
-            col[r0..r0 + CHUNK].copy_from_slice(&acc);
+            s[j * N + r0..j * N + r0 + CHUNK].copy_from_slice(&acc);
             r0 += CHUNK;
         }
-        let d = col[j];
+        let out = &mut s[j * N + j..(j + 1) * N];
+        let d = out[0];
         if !(d.finite() && d > T::zero()) {
             return false;
         }
         let d = d.sqrt();
-        let out = &mut s[j * N + j..(j + 1) * N];
         out[0] = d;
-        for (o, c) in out[1..].iter_mut().zip(&col[j + 1..]) {
-            *o = *c / d;
+        for o in out[1..].iter_mut() {
+            *o /= d;
         }
     }
     true
@@ -448,29 +453,39 @@ fn inverse_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) {
             *v = T::zero();
         }
     }
-    for j in 0..N {
-        let mut u = [T::zero(); N];
-        match src {
-            // U[k, j] = L[j, k]
-            Some(l) => {
-                for (k, v) in u[..=j].iter_mut().enumerate() {
-                    *v = l[k * N + j];
+    // Column j of V, chunk by chunk; `$u(k)` reads U[k, j]. In place,
+    // U[.., j] sits in column j of `s` and chunk r0 overwrites rows
+    // r0..r0+6 of it only after summing (later chunks read rows >= r0 + 6).
+    macro_rules! v_column {
+        ($j:expr, $u:expr) => {{
+            let j = $j;
+            let inv = T::one() / $u(j);
+            let mut r0 = 0;
+            while r0 <= j {
+                let mut init = [T::zero(); CHUNK];
+                if j < r0 + CHUNK {
+                    init[j - r0] = T::one();
                 }
+                let acc = chunk_sum(s, N, init, r0, r0..j, |k| -$u(k));
+                for (d, a) in s[j * N + r0..j * N + r0 + CHUNK].iter_mut().zip(acc) {
+                    *d = a * inv;
+                }
+                r0 += CHUNK;
             }
-            None => u[..=j].copy_from_slice(&s[j * N..j * N + j + 1]),
+        }};
+    }
+    match src {
+        Some(l) => {
+            // U[k, j] = L[j, k]
+            let l = &l[..N * N];
+            for j in 0..N {
+                v_column!(j, |k: usize| l[k * N + j]);
+            }
         }
-        let inv = T::one() / u[j];
-        let mut r0 = 0;
-        while r0 <= j {
-            let mut init = [T::zero(); CHUNK];
-            if j < r0 + CHUNK {
-                init[j - r0] = T::one();
+        None => {
+            for j in 0..N {
+                v_column!(j, |k: usize| s[j * N + k]);
             }
-            let acc = chunk_sum(s, N, init, r0, r0..j, |k| -u[k]);
-            for (d, a) in s[j * N + r0..j * N + r0 + CHUNK].iter_mut().zip(acc) {
-                *d = a * inv;
-            }
-            r0 += CHUNK;
         }
     }
     for j in 0..N {
