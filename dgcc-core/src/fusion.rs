@@ -300,7 +300,9 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
     }
     let w_own = (T::one() / own.trace_p) / inv_sum;
     weights(own.sender as usize, w_own);
-    let mut y = own.info * w_own;
+    // `map` writes the scaled copy in place (`info * w` would clone, scale,
+    // then move: two 18x18 copies on the target).
+    let mut y = own.info.map(|v| v * w_own);
     let mut b = SVector::<T, N>::zeros();
     for o in others {
         let w = ((T::one() / o.trace_p) * scale(o.sender as usize)) / inv_sum;

@@ -23,10 +23,20 @@ pub(crate) fn xht<T: Real, const N: usize, const M: usize>(
     rows: &Rows<T, M>,
 ) -> SMatrix<T, N, M> {
     let mut out = SMatrix::<T, N, M>::zeros();
+    xht_into(x, rows, &mut out);
+    out
+}
+
+/// [`xht`] into `out`, which must be zero (a caller's buffer, no copy).
+pub(crate) fn xht_into<T: Real, const N: usize, const M: usize>(
+    x: &SMatrix<T, N, N>,
+    rows: &Rows<T, M>,
+    out: &mut SMatrix<T, N, M>,
+) {
     let own = 3 * rows.own;
     for r in 0..rows.m {
         let g = rows.g[r];
-        let col = col_mut(&mut out, r);
+        let col = col_mut(out, r);
         for kk in 0..3 {
             axpy(col, g[kk], col_of(x, own + kk));
         }
@@ -36,7 +46,6 @@ pub(crate) fn xht<T: Real, const N: usize, const M: usize>(
             }
         }
     }
-    out
 }
 
 /// `H A` for an `N x M` matrix `A`: the leading `m x m` block.
@@ -162,8 +171,7 @@ pub(crate) fn joseph<T: Real, const N: usize, const M: usize>(
         let (ps, xs) = (p.as_slice(), out.as_mut_slice());
         for b in 0..N {
             let col = &mut xs[b * N..(b + 1) * N];
-            col.copy_from_slice(&ps[b * N..(b + 1) * N]);
-            combine::<T, N>(col, ks, 0..m, N, |c| -pht[(b, c)]);
+            combine_from::<T, N>(col, &ps[b * N..(b + 1) * N], ks, 0..m, N, |c| -pht[(b, c)]);
         }
     }
     // G[:, c] = sum_d R[d, c] K[:, d] - (X H^T)[:, c]
@@ -244,6 +252,36 @@ pub(crate) fn combine<T: Real, const N: usize>(
     for (q, yc) in y.chunks_exact_mut(CHUNK).enumerate() {
         let mut acc = [T::zero(); CHUNK];
         acc.copy_from_slice(yc);
+        let acc = chunk_sum(xs, stride, acc, q * CHUNK, cols.clone(), &f);
+        yc.copy_from_slice(&acc);
+    }
+}
+
+/// [`combine`] into `y` from the initial values `init` instead of `y`'s
+/// own (`y = init + sum ...`, the same sums; `init` at least as long as `y`):
+/// saves copying `init` into `y` first.
+#[inline(always)]
+pub(crate) fn combine_from<T: Real, const N: usize>(
+    y: &mut [T],
+    init: &[T],
+    xs: &[T],
+    cols: core::ops::Range<usize>,
+    stride: usize,
+    f: impl Fn(usize) -> T,
+) {
+    const {
+        assert!(
+            N.is_multiple_of(CHUNK) && N > 0,
+            "dgcc-core: N must be a multiple of 6"
+        )
+    };
+    for (q, (yc, ic)) in y
+        .chunks_exact_mut(CHUNK)
+        .zip(init.chunks_exact(CHUNK))
+        .enumerate()
+    {
+        let mut acc = [T::zero(); CHUNK];
+        acc.copy_from_slice(ic);
         let acc = chunk_sum(xs, stride, acc, q * CHUNK, cols.clone(), &f);
         yc.copy_from_slice(&acc);
     }

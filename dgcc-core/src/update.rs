@@ -44,9 +44,14 @@ pub(crate) struct Projection<T, const N: usize, const M: usize> {
 
 impl<T: Real, const N: usize, const M: usize> Projection<T, N, M> {
     pub fn new(p: &SMatrix<T, N, N>, rows: &Rows<T, M>) -> Self {
-        let pht = xht(p, rows);
-        let hph = h_cols(rows, &pht);
-        Projection { pht, hph }
+        // Built in place: `P H^T` is written into the returned value.
+        let mut proj = Projection {
+            pht: SMatrix::zeros(),
+            hph: SMatrix::zeros(),
+        };
+        crate::kernels::xht_into(p, rows, &mut proj.pht);
+        proj.hph = h_cols(rows, &proj.pht);
+        proj
     }
 }
 
