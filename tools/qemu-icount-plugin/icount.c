@@ -18,11 +18,6 @@
  *     ICOUNT_TOTAL <instructions executed in the whole run>
  * With the argument verbose=on also one line per region end:
  *     IREGION <id> <count>
- * With the argument profile=FILE, also a per-address histogram of the whole
- * run written to FILE at exit, one line per executed instruction address:
- *     <hex address> <times executed>
- * (addresses below 0x100000 only: the code in flash). tools/qemu-icount-
- * plugin/profile.py folds it into instructions per function.
  *
  * Build: gcc -O2 -shared -fPIC -o libicount.so icount.c
  * Debian ships no qemu-plugin.h, so the few API-v1 declarations used are
@@ -34,7 +29,6 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
 /* ---- subset of qemu-plugin.h (API version 1) ---- */
@@ -62,7 +56,6 @@ size_t qemu_plugin_tb_n_insns(const struct qemu_plugin_tb *);
 struct qemu_plugin_insn *qemu_plugin_tb_get_insn(const struct qemu_plugin_tb *, size_t);
 const void *qemu_plugin_insn_data(const struct qemu_plugin_insn *);
 size_t qemu_plugin_insn_size(const struct qemu_plugin_insn *);
-uint64_t qemu_plugin_insn_vaddr(const struct qemu_plugin_insn *);
 void qemu_plugin_outs(const char *);
 __attribute__((visibility("default"))) int qemu_plugin_version = 1;
 /* ---- end of qemu-plugin.h subset ---- */
@@ -73,9 +66,6 @@ static uint64_t insns;               /* executed instructions (single vCPU) */
 static uint64_t start[MAX_REGIONS];
 static uint64_t calls[MAX_REGIONS], total[MAX_REGIONS], min[MAX_REGIONS], max[MAX_REGIONS];
 static bool verbose;
-#define PROFILE_SPAN 0x100000u            /* bytes of code profiled from 0 */
-static uint64_t *hist;                    /* one counter per halfword, or NULL */
-static const char *profile_path;
 
 static void on_marker(unsigned int vcpu, void *udata)
 {
@@ -108,12 +98,6 @@ static void on_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
     for (size_t i = 0; i < n; i++) {
         struct qemu_plugin_insn *insn = qemu_plugin_tb_get_insn(tb, i);
         qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &insns, 1);
-        if (hist) {
-            uint64_t pc = qemu_plugin_insn_vaddr(insn);
-            if (pc < PROFILE_SPAN)
-                qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64,
-                                                           &hist[pc >> 1], 1);
-        }
         if (qemu_plugin_insn_size(insn) != 4) continue;
         const uint8_t *b = qemu_plugin_insn_data(insn);
         /* little-endian halfwords: F3AF then 80xx */
@@ -126,7 +110,7 @@ static void on_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
     }
 }
 
-static void on_plugin_exit(qemu_plugin_id_t id, void *udata)
+static void on_exit(qemu_plugin_id_t id, void *udata)
 {
     (void)id; (void)udata;
     char line[128];
@@ -138,16 +122,6 @@ static void on_plugin_exit(qemu_plugin_id_t id, void *udata)
     }
     snprintf(line, sizeof line, "ICOUNT_TOTAL %" PRIu64 "\n", insns);
     qemu_plugin_outs(line);
-    if (hist) {
-        FILE *f = fopen(profile_path, "w");
-        if (!f) {
-            fprintf(stderr, "icount: cannot write %s\n", profile_path);
-            return;
-        }
-        for (uint64_t i = 0; i < PROFILE_SPAN / 2; i++)
-            if (hist[i]) fprintf(f, "%" PRIx64 " %" PRIu64 "\n", i << 1, hist[i]);
-        fclose(f);
-    }
 }
 
 __attribute__((visibility("default")))
@@ -160,16 +134,12 @@ int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc, 
     for (int i = 0; i < argc; i++) {
         if (strcmp(argv[i], "verbose=on") == 0 || strcmp(argv[i], "verbose=true") == 0) {
             verbose = true;
-        } else if (strncmp(argv[i], "profile=", 8) == 0 && argv[i][8]) {
-            profile_path = argv[i] + 8;
-            hist = calloc(PROFILE_SPAN / 2, sizeof *hist);
-            if (!hist) return -1;
         } else if (strcmp(argv[i], "verbose=off") != 0 && strcmp(argv[i], "verbose=false") != 0) {
             fprintf(stderr, "icount: unknown argument '%s'\n", argv[i]);
             return -1;
         }
     }
     qemu_plugin_register_vcpu_tb_trans_cb(id, on_tb_trans);
-    qemu_plugin_register_atexit_cb(id, on_plugin_exit, NULL);
+    qemu_plugin_register_atexit_cb(id, on_exit, NULL);
     return 0;
 }
