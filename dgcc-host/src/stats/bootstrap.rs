@@ -22,8 +22,8 @@
 //!   linear interpolation (`scipy.stats.quantile`, method `"linear"`, i.e.
 //!   `np.percentile`'s default).
 //!
-//! Resampling uses xoshiro256** seeded through SplitMix64 (both written
-//! here), drawing each resample's `n` indices in order with Lemire's
+//! Resampling uses xoshiro256** seeded through SplitMix64 (`rand_xoshiro`),
+//! drawing each resample's `n` indices in order with Lemire's
 //! unbiased bounded integers; it runs on one thread, so the interval is a
 //! pure function of `(data, B, confidence, seed)`. It therefore differs
 //! from SciPy's (NumPy-RNG) interval by Monte Carlo noise only; the
@@ -266,45 +266,22 @@ fn zero_width(data: &[f64], confidence: f64) -> Option<BcaInterval> {
     }
 }
 
-/// SplitMix64 step (Steele, Lea & Flood 2014), used to seed xoshiro.
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// xoshiro256** 1.0 (Blackman & Vigna 2018).
+/// The resampling stream: xoshiro256** 1.0 (Blackman & Vigna 2018) from
+/// `rand_xoshiro`, seeded through SplitMix64 (its `seed_from_u64`), with
+/// Lemire's unbiased bounded integers on top (`rand`'s own ranges use
+/// another method, which would change every index).
 #[derive(Debug, Clone)]
-struct Xoshiro256StarStar {
-    s: [u64; 4],
-}
+struct Xoshiro256StarStar(rand_xoshiro::Xoshiro256StarStar);
 
 impl Xoshiro256StarStar {
-    /// State = four successive SplitMix64 outputs from `seed`.
     fn seed_from_u64(seed: u64) -> Self {
-        let mut sm = seed;
-        let s = [
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-        ];
-        Self { s }
+        use rand::SeedableRng;
+        Self(rand_xoshiro::Xoshiro256StarStar::seed_from_u64(seed))
     }
 
     fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
+        use rand::Rng;
+        self.0.next_u64()
     }
 
     /// Uniform integer in `0..n` (`n >= 1`), Lemire's multiply-and-reject.
@@ -420,11 +397,18 @@ mod tests {
         ]
     }
 
+    /// The stream is the reference one: SplitMix64 from 0 gives
+    /// 0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, ... (Vigna's reference code),
+    /// and xoshiro256**'s first output is `rotl(s1 * 5, 7) * 9` of the
+    /// second, 0x99EC5F36CB75F2B4 (by hand, wrapping arithmetic).
     #[test]
-    fn splitmix64_reference_output() {
-        // First output of SplitMix64 from state 0 (Vigna's reference code).
-        let mut s = 0;
-        assert_eq!(splitmix64(&mut s), 0xE220_A839_7B1D_CDAF);
+    fn the_stream_is_xoshiro256starstar_seeded_by_splitmix64() {
+        use rand::{Rng, SeedableRng};
+        let mut sm = rand_xoshiro::SplitMix64::seed_from_u64(0);
+        assert_eq!(sm.next_u64(), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(sm.next_u64(), 0x6E78_9E6A_A1B9_65F4);
+        let mut x = Xoshiro256StarStar::seed_from_u64(0);
+        assert_eq!(x.next_u64(), 0x99EC_5F36_CB75_F2B4);
     }
 
     #[test]
