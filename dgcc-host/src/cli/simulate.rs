@@ -1,0 +1,81 @@
+//! `dgcc simulate`: a scenario (or one of its twins) as a docs/formats.md dataset.
+
+use super::*;
+
+/// `dgcc simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// exp1, exp2, exp3, exp4, or a fault family: exp1-faults, faults-ref,
+    /// faults-multi, faults-nlos.
+    #[arg(long)]
+    pub scenario: String,
+    /// The fault-free twin of a fault scenario (spec §11): same trajectories
+    /// and noise draws, no fault (its faults declared with status absent).
+    #[arg(long, conflicts_with = "drop_faulty")]
+    pub no_faults: bool,
+    /// Clairvoyant exclusion (spec §11): the faulted data with exactly the
+    /// faulty rows removed (its faults declared with status dropped).
+    #[arg(long)]
+    pub drop_faulty: bool,
+    /// Seed of the noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Monte Carlo run index (common random numbers across scenarios).
+    #[arg(long, default_value_t = 0)]
+    pub run: u32,
+    /// Epochs at 10 Hz.
+    #[arg(long, default_value_t = trajectory::DEFAULT_EPOCHS)]
+    pub epochs: u32,
+    /// Route: paper (over the network, spec §9) or east (weak geometry).
+    #[arg(long, default_value_t = Route::Paper)]
+    pub route: Route,
+    /// Output dataset directory.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub(super) fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
+    let sc = scenario(&a.scenario)?;
+    let (twin, flag) = match (a.no_faults, a.drop_faulty) {
+        (true, _) => (Twin::NoFaults, "--no-faults"),
+        (_, true) => (Twin::DropFaulty, "--drop-faulty"),
+        _ => (Twin::Faulted, ""),
+    };
+    if twin != Twin::Faulted && !sc.is_fault_family() {
+        return Err(format!(
+            "{flag} needs a scenario with faults ({}); {} has none",
+            Scenario::FAULT_FAMILIES.map(Scenario::name).join(", "),
+            sc.name()
+        ));
+    }
+    let cfg = SimConfig {
+        twin,
+        route: a.route,
+        ..SimConfig::default()
+    };
+    let ds = simulate_with(&cfg, sc, a.seed, a.run, a.epochs).map_err(|e| e.to_string())?;
+    write_dataset(&ds, &a.out).map_err(|e| e.to_string())?;
+    println!(
+        "dgcc: wrote {}{} (route {}, seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods, {} faults) to {}",
+        sc.name(),
+        match twin {
+            Twin::Faulted => "",
+            Twin::NoFaults => ", fault-free twin",
+            Twin::DropFaulty => ", clairvoyant twin",
+        },
+        a.route,
+        a.seed,
+        a.run,
+        a.epochs,
+        ds.ub.len(),
+        ds.uu.len(),
+        ds.meta.periods.len(),
+        ds.meta.faults.len(),
+        a.out.display()
+    );
+    match Visibility::post_convergence(&ds) {
+        Ok(v) => print!("{v}"),
+        Err(e) => println!("dgcc: no visibility histogram: {e}"),
+    }
+    Ok(())
+}
