@@ -79,7 +79,7 @@ fn variants(ablation: bool) -> Vec<Variant> {
 fn steps_task<'a>(
     truth: &'a [dgcc_host::dataset::TruthRow],
     seed: u64,
-) -> Result<Task<'a>, String> {
+) -> Result<Task<'a>, dgcc_host::Error> {
     let epochs = (truth.len() / trajectory::UAVS) as u32;
     let make = move |k: u32| {
         let mut ds = simulate_on_truth(
@@ -88,8 +88,7 @@ fn steps_task<'a>(
             truth.to_vec(),
             seed,
             k,
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         for r in ds.ub.iter_mut() {
             let two = (2000..2500).contains(&r.epoch) && (r.station == 1 || r.station == 3);
             let refe = (3000..3500).contains(&r.epoch) && r.station == 0;
@@ -114,7 +113,7 @@ fn steps_task<'a>(
                 epochs: vec![[300, 2000], [2500, 3000], [3500, epochs]],
             },
         ];
-        Ok::<_, String>(ds)
+        Ok::<_, dgcc_host::Error>(ds)
     };
     let ds0 = make(0)?;
     let grid = Grid::from_dataset(&ds0, 0, epochs.saturating_sub(1)).ok_or("no truth")?;
@@ -128,19 +127,18 @@ fn steps_task<'a>(
         variants: variants(false),
         make: Box::new(move |k| {
             let ds = make(k)?;
-            let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
-            let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
+            let prep = Prepared::new(&ds, None)?;
+            let start = Start::from_dataset(&ds, &prep)?;
             Ok((prep, start))
         }),
     })
 }
 
 /// The replay fixture as recorded (run 0 only).
-fn replay_task(dir: &str) -> Result<Task<'static>, String> {
-    let ds =
-        dgcc_host::dataset::read_dataset(std::path::Path::new(dir)).map_err(|e| e.to_string())?;
-    let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
-    let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
+fn replay_task(dir: &str) -> Result<Task<'static>, dgcc_host::Error> {
+    let ds = dgcc_host::dataset::read_dataset(std::path::Path::new(dir))?;
+    let prep = Prepared::new(&ds, None)?;
+    let start = Start::from_dataset(&ds, &prep)?;
     let last = prep.epochs.last().map_or(0, |e| e.epoch);
     let grid = Grid::from_dataset(&ds, start.epoch, last).ok_or("no truth")?;
     let periods = eval_periods(&ds.meta.periods, &grid);
@@ -169,8 +167,8 @@ fn family_variants() -> Vec<Variant> {
 /// 3D error per period, UAVs pooled and per UAV), the verdict of dgcc-robust
 /// and of each ablation variant against the paper's eight, and the turn
 /// table; Markdown on stdout.
-fn families(runs: u32) -> Result<(), String> {
-    let truth = trajectory::generate(&RoutePlan::paper(), 4000).map_err(|e| e.to_string())?;
+fn families(runs: u32) -> Result<(), dgcc_host::Error> {
+    let truth = trajectory::generate(&RoutePlan::paper(), 4000)?;
     let mut scenarios = vec![Scenario::Exp1];
     scenarios.extend(Scenario::FAULT_FAMILIES);
     let paper: Vec<&str> = Algorithm::ALL.iter().map(|a| a.name()).collect();
@@ -218,20 +216,20 @@ fn families(runs: u32) -> Result<(), String> {
             "\n{}",
             verdict::verdict_md(&task.name, &verdicts, runs as usize)
         );
-        let tr = turns::turn_rows(&task, &accs[0]).map_err(|e| e.to_string())?;
+        let tr = turns::turn_rows(&task, &accs[0])?;
         println!("{}", turns::turns_md(&task.name, &tr, runs as usize));
     }
     Ok(())
 }
 
-fn main() -> Result<(), String> {
+fn main() -> Result<(), dgcc_host::Error> {
     let args: Vec<String> = std::env::args().collect();
     let runs: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
     let case = args.get(2).map_or("families", String::as_str);
     if case == "families" {
         return families(runs);
     }
-    let truth = trajectory::generate(&RoutePlan::paper(), 4500).map_err(|e| e.to_string())?;
+    let truth = trajectory::generate(&RoutePlan::paper(), 4500)?;
     let task = match case {
         "steps" => steps_task(&truth, 1)?,
         "replay" => replay_task("fixtures/replay")?,

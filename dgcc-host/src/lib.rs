@@ -9,6 +9,7 @@ pub mod consistency;
 pub mod dataset;
 pub mod dispatch;
 pub mod engine;
+pub mod error;
 pub mod faultcost;
 pub mod fixtures;
 pub mod montecarlo;
@@ -19,3 +20,5 @@ pub mod stats;
 pub mod swarm;
 pub mod turns;
 pub mod verdict;
+
+pub use error::Error;

@@ -51,7 +51,7 @@ fn main() -> ExitCode {
     match std::panic::catch_unwind(|| execute(cli)) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(msg)) => {
-            eprintln!("dgcc: error: {}", msg.replace('\n', " "));
+            eprintln!("dgcc: error: {}", msg.to_string().replace('\n', " "));
             ExitCode::FAILURE
         }
         Err(_) => ExitCode::from(101),

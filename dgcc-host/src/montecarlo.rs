@@ -471,7 +471,7 @@ pub struct Variant {
 }
 
 /// A dataset source of a Monte Carlo (one scenario).
-pub type MakeRun<'a> = dyn Fn(u32) -> Result<(Prepared, Start), String> + Sync + 'a;
+pub type MakeRun<'a> = dyn Fn(u32) -> Result<(Prepared, Start), crate::Error> + Sync + 'a;
 
 /// One scenario of a Monte Carlo: how to build run k, where to evaluate it,
 /// and which variants to run.
@@ -537,11 +537,11 @@ pub fn monte_carlo(
     tasks: &[Task<'_>],
     opts: &McOptions,
     mut csv_sink: Option<&mut CsvSink<'_>>,
-) -> Result<Vec<Vec<Acc>>, String> {
+) -> Result<Vec<Vec<Acc>>, crate::Error> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
         .build()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| crate::Error::Invalid(format!("thread pool: {e}")))?;
     let mut accs: Vec<Vec<Acc>> = tasks
         .iter()
         .map(|t| {
@@ -577,7 +577,7 @@ pub fn monte_carlo(
         let mut r0 = 0;
         while r0 < opts.runs {
             let r1 = (r0 + chunk).min(opts.runs);
-            let datasets: Vec<Result<(Prepared, Start), String>> =
+            let datasets: Vec<Result<(Prepared, Start), crate::Error>> =
                 pool.install(|| (r0..r1).into_par_iter().map(|r| (task.make)(r)).collect());
             let datasets: Vec<(Prepared, Start)> =
                 datasets.into_iter().collect::<Result<_, _>>()?;
@@ -699,7 +699,7 @@ pub fn summarise(
     accs: &[Acc],
     reference: &str,
     seed: u64,
-) -> Result<Vec<SummaryRow>, String> {
+) -> Result<Vec<SummaryRow>, crate::Error> {
     let mut rows = Vec::new();
     let ref_idx = task.variants.iter().position(|v| v.name == reference);
     for (c, cell) in task.cells.iter().enumerate() {
@@ -732,7 +732,7 @@ pub fn summarise(
         );
         for family in families.iter().filter(|f| !f.is_empty()) {
             let fam: Vec<stats::Comparison> = family.iter().map(|f| f.1).collect();
-            let holm = stats::holm_family(&fam).map_err(|e| e.to_string())?;
+            let holm = stats::holm_family(&fam)?;
             for ((v, cmp), h) in family.iter().zip(holm) {
                 marks[*v] = Some(CmpMark {
                     dz: cmp.d_z,

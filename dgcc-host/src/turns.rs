@@ -301,7 +301,7 @@ mod tests {
                 params: dgcc_core::Params::default(),
             }],
             make: Box::new(
-                |_: u32| -> Result<(crate::engine::Prepared, crate::engine::Start), String> {
+                |_: u32| -> Result<(crate::engine::Prepared, crate::engine::Start), crate::Error> {
                     Err("unused".into())
                 },
             ),

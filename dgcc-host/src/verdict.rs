@@ -268,7 +268,7 @@ mod tests {
             cells: cells.clone(),
             variants: vec![v("best"), v("near"), v("far")],
             make: Box::new(
-                |_: u32| -> Result<(crate::engine::Prepared, crate::engine::Start), String> {
+                |_: u32| -> Result<(crate::engine::Prepared, crate::engine::Start), crate::Error> {
                     Err("unused".into())
                 },
             ),

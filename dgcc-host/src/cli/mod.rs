@@ -33,6 +33,7 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand};
 use dgcc_core::{Algorithm, Params};
 
+use crate::Error;
 use crate::consistency::{self, ConsistencyRow};
 use crate::dataset::Period;
 use crate::dataset::{Dataset, read_dataset, write_dataset};
@@ -143,7 +144,7 @@ pub struct ParamArgs {
 
 impl ParamArgs {
     /// The parameters at `rate_hz`, validated.
-    pub fn params(&self, rate_hz: f64) -> Result<Params<f64>, String> {
+    pub fn params(&self, rate_hz: f64) -> Result<Params<f64>, Error> {
         let p = Params {
             rate_hz,
             sigma_p0: self.sigma_p0,
@@ -175,32 +176,32 @@ impl ParamArgs {
 }
 
 /// Runs the parsed command.
-pub fn execute(cli: Cli) -> Result<(), String> {
+pub fn execute(cli: Cli) -> Result<(), Error> {
     match cli.command {
         Command::Simulate(a) => cmd_simulate(&a),
         Command::Run(a) => cmd_run(&a),
         Command::Reproduce(a) => cmd_reproduce(&a),
         Command::Sweep(a) => cmd_sweep(&a),
-        Command::Swarm(a) => crate::swarm::run_cli(&a).map_err(|e| e.to_string()),
-        Command::Fixtures(a) => crate::fixtures::run_cli(&a).map_err(|e| e.to_string()),
+        Command::Swarm(a) => Ok(crate::swarm::run_cli(&a)?),
+        Command::Fixtures(a) => Ok(crate::fixtures::run_cli(&a)?),
     }
 }
 
-pub(super) fn write_file(path: &Path, text: &str) -> Result<(), String> {
-    fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+pub(super) fn write_file(path: &Path, text: &str) -> Result<(), Error> {
+    fs::write(path, text).map_err(|e| Error::io(path, e))
 }
 
-pub(super) fn make_dir(path: &Path) -> Result<(), String> {
-    fs::create_dir_all(path).map_err(|e| format!("{}: {e}", path.display()))
+pub(super) fn make_dir(path: &Path) -> Result<(), Error> {
+    fs::create_dir_all(path).map_err(|e| Error::io(path, e))
 }
 
-pub(super) fn scenario(name: &str) -> Result<Scenario, String> {
-    Scenario::from_name(name).map_err(|e| e.to_string())
+pub(super) fn scenario(name: &str) -> Result<Scenario, Error> {
+    Ok(Scenario::from_name(name)?)
 }
 
 /// Parses `--algo`: names separated by commas, where `all` stands for the
 /// paper's eight (`all,dgcc-robust` adds the robust filter).
-pub fn parse_algos(s: &str) -> Result<Vec<Algorithm>, String> {
+pub fn parse_algos(s: &str) -> Result<Vec<Algorithm>, Error> {
     let mut out = Vec::new();
     for name in s.split(',').map(str::trim) {
         let found: Vec<Algorithm> = if name.eq_ignore_ascii_case("all") {
@@ -247,7 +248,7 @@ fn write_consistency(
     name: &str,
     rows: &[ConsistencyRow],
     runs: usize,
-) -> Result<String, String> {
+) -> Result<String, Error> {
     write_file(
         &dir.join("consistency.csv"),
         &consistency::consistency_csv(rows),
@@ -263,7 +264,7 @@ fn write_fault_cost(
     family: &str,
     rows: &[FaultCostRow],
     runs: usize,
-) -> Result<String, String> {
+) -> Result<String, Error> {
     write_file(
         &dir.join("fault_cost.csv"),
         &faultcost::fault_cost_csv(rows),

@@ -51,9 +51,9 @@ pub fn scenario_task<'a>(
     seed: u64,
     cfg: SimConfig,
     variants: Vec<Variant>,
-) -> Result<Task<'a>, String> {
+) -> Result<Task<'a>, Error> {
     let epochs = (truth.len() / trajectory::UAVS) as u32;
-    let ds0 = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, 0).map_err(|e| e.to_string())?;
+    let ds0 = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, 0)?;
     let grid = Grid::from_dataset(&ds0, 0, epochs.saturating_sub(1)).ok_or("no truth")?;
     // The turn and straight sets of each UAV after convergence (§11), beside
     // the scenario's periods; the truth is common to every run.
@@ -72,10 +72,9 @@ pub fn scenario_task<'a>(
         cells,
         variants,
         make: Box::new(move |k| {
-            let ds =
-                simulate_on_truth(&cfg, sc, truth.to_vec(), seed, k).map_err(|e| e.to_string())?;
-            let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
-            let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
+            let ds = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, k)?;
+            let prep = Prepared::new(&ds, None)?;
+            let start = Start::from_dataset(&ds, &prep)?;
             Ok((prep, start))
         }),
     })
@@ -120,7 +119,7 @@ pub fn timing_md(tasks: &[Task<'_>], accs: &[Vec<Acc>], wall_s: f64, threads: us
 /// and clairvoyant twin (§11): every fault family.
 pub const FAULT_FAMILIES: &[Scenario] = &Scenario::FAULT_FAMILIES;
 
-pub(super) fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
+pub(super) fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), Error> {
     if a.mc < 1 {
         return Err("--mc must be at least 1".into());
     }
@@ -133,11 +132,9 @@ pub(super) fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let params = a.params.params(trajectory::RATE_HZ)?;
     make_dir(&a.out)?;
     let t0 = Instant::now();
-    let truth =
-        trajectory::generate(&RoutePlan::of(a.route), a.epochs).map_err(|e| e.to_string())?;
-    let vis = visibility::scenarios(&truth, a.seed)
-        .map(|v| visibility::report_md(&v, a.route.name()))
-        .map_err(|e| e.to_string())?;
+    let truth = trajectory::generate(&RoutePlan::of(a.route), a.epochs)?;
+    let vis =
+        visibility::scenarios(&truth, a.seed).map(|v| visibility::report_md(&v, a.route.name()))?;
     write_file(&a.out.join("visibility.md"), &vis)?;
     let cfg = SimConfig {
         route: a.route,
@@ -204,7 +201,7 @@ pub(super) fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
     let judged = [Algorithm::DgccAkf.name(), Algorithm::DgccRobust.name()];
     for (t, task) in tasks[..scenarios].iter().enumerate() {
         let rows = montecarlo::summarise(task, &accs[t], Algorithm::DgccAkf.name(), a.seed)?;
-        let c = consistency::consistency_rows(task, &accs[t]).map_err(|e| e.to_string())?;
+        let c = consistency::consistency_rows(task, &accs[t])?;
         let dir = a.out.join(&task.name);
         make_dir(&dir)?;
         write_file(&dir.join("runs.csv"), &report::runs_csv(task, &accs[t]))?;
@@ -215,7 +212,7 @@ pub(super) fn cmd_reproduce(a: &ReproduceArgs) -> Result<(), String> {
             let v = verdict::cell_verdicts(task, &accs[t], &rows, &judged, None, a.seed);
             verdicts.push_str(&verdict::verdict_md(&task.name, &v, runs));
             verdicts.push('\n');
-            let tr = turns::turn_rows(task, &accs[t]).map_err(|e| e.to_string())?;
+            let tr = turns::turn_rows(task, &accs[t])?;
             turn_md.push_str(&turns::turns_md(&task.name, &tr, runs));
             turn_md.push('\n');
         }

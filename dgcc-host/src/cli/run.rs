@@ -76,8 +76,8 @@ pub(super) fn dataset_twin_task<'a>(
     faulted: &Task<'_>,
     seed: u64,
     variants: Vec<Variant>,
-) -> Result<Task<'a>, String> {
-    let bad = |why: String| format!("--{what} {}: {why}", path.display());
+) -> Result<Task<'a>, Error> {
+    let bad = |why: String| Error::Invalid(format!("--{what} {}: {why}", path.display()));
     if ds.truth.is_none() {
         return Err(bad("has no truth.csv".into()));
     }
@@ -132,16 +132,16 @@ pub(super) fn dataset_twin_task<'a>(
             if k == 0 {
                 Ok((prep.clone(), start.clone()))
             } else {
-                let uu = redraw_all(ds, seed, k).map_err(|e| e.to_string())?;
-                let p = Prepared::new(ds, Some(&uu)).map_err(|e| e.to_string())?;
+                let uu = redraw_all(ds, seed, k)?;
+                let p = Prepared::new(ds, Some(&uu))?;
                 Ok((p, start.clone()))
             }
         }),
     })
 }
 
-pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
-    let ds = read_dataset(&a.dataset).map_err(|e| e.to_string())?;
+pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
+    let ds = read_dataset(&a.dataset)?;
     let algos = parse_algos(&a.algo)?;
     let params = a.params.params(ds.meta.rate_hz)?;
     if a.mc == 0 {
@@ -171,8 +171,8 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
             a.dataset.display()
         );
     }
-    let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
-    let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
+    let prep = Prepared::new(&ds, None)?;
+    let start = Start::from_dataset(&ds, &prep)?;
     make_dir(&a.out)?;
     println!("dgcc: {}: {}", ds.meta.name, start.describe());
     let variants: Vec<Variant> = algos
@@ -184,18 +184,18 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
         })
         .collect();
     let est_path = a.out.join("estimates.csv");
-    let file = fs::File::create(&est_path).map_err(|e| format!("{}: {e}", est_path.display()))?;
+    let file = fs::File::create(&est_path).map_err(|e| Error::io(&est_path, e))?;
     let mut est = std::io::BufWriter::new(file);
-    writeln!(est, "{}", montecarlo::ESTIMATES_HEADER).map_err(|e| e.to_string())?;
+    let io = |e| Error::io(&est_path, e);
+    writeln!(est, "{}", montecarlo::ESTIMATES_HEADER).map_err(io)?;
     let last = prep.epochs.last().map_or(0, |e| e.epoch);
     let Some(grid) = Grid::from_dataset(&ds, start.epoch, last) else {
         for v in &variants {
-            let r = montecarlo::run_job(&prep, &start, None, v.algo, &v.name, &v.params, 0, true)
-                .map_err(|e| e.to_string())?;
+            let r = montecarlo::run_job(&prep, &start, None, v.algo, &v.name, &v.params, 0, true)?;
             est.write_all(r.csv.unwrap_or_default().as_bytes())
-                .map_err(|e| e.to_string())?;
+                .map_err(io)?;
         }
-        est.flush().map_err(|e| e.to_string())?;
+        est.flush().map_err(io)?;
         println!("dgcc: no truth.csv: wrote {} only", est_path.display());
         return Ok(());
     };
@@ -214,8 +214,8 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
             if k == 0 {
                 Ok((prep0.clone(), start0.clone()))
             } else {
-                let uu = redraw_all(dsr, seed, k).map_err(|e| e.to_string())?;
-                let p = Prepared::new(dsr, Some(&uu)).map_err(|e| e.to_string())?;
+                let uu = redraw_all(dsr, seed, k)?;
+                let p = Prepared::new(dsr, Some(&uu))?;
                 Ok((p, start0.clone()))
             }
         }),
@@ -226,7 +226,8 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
         progress: true,
     };
     // The twins are read and checked before anything runs.
-    let read = |p: &Path| read_dataset(p).map_err(|e| format!("{}: {e}", p.display()));
+    let read =
+        |p: &Path| read_dataset(p).map_err(|e| Error::Invalid(format!("{}: {e}", p.display())));
     let twin_ds = a.twin.as_deref().map(read).transpose()?;
     let clair_ds = a.clairvoyant.as_deref().map(read).transpose()?;
     let dekf = variants_of(&[Algorithm::DEkf], params);
@@ -248,7 +249,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
     }
     let mut sink = |s: &str| est.write_all(s.as_bytes());
     let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, Some(&mut sink))?;
-    est.flush().map_err(|e| e.to_string())?;
+    est.flush().map_err(io)?;
     let rows = montecarlo::summarise(&task, &accs[0], Algorithm::DgccAkf.name(), a.seed)?;
     write_file(&a.out.join("runs.csv"), &report::runs_csv(&task, &accs[0]))?;
     write_file(&a.out.join("summary.csv"), &report::summary_csv(&rows))?;
@@ -257,7 +258,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
         &report::rms3d_csv(&task, &accs[0]),
     )?;
     let mut written = vec!["estimates.csv", "runs.csv", "summary.csv", "rms3d.csv"];
-    let cons = consistency::consistency_rows(&task, &accs[0]).map_err(|e| e.to_string())?;
+    let cons = consistency::consistency_rows(&task, &accs[0])?;
     write_consistency(&a.out, &task.name, &cons, a.mc as usize)?;
     written.extend(["consistency.csv", "consistency.md"]);
     if !twins.is_empty() {
@@ -267,8 +268,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), String> {
             accs: &twin_accs[i],
         };
         let clair = (twins.len() > 1).then(|| run_of(1));
-        let cost = faultcost::fault_cost_rows(&task, &accs[0], &run_of(0), clair.as_ref())
-            .map_err(|e| e.to_string())?;
+        let cost = faultcost::fault_cost_rows(&task, &accs[0], &run_of(0), clair.as_ref())?;
         let md = write_fault_cost(&a.out, &task.name, &cost, a.mc as usize)?;
         println!("{md}");
         written.extend(["fault_cost.csv", "fault_cost.md"]);

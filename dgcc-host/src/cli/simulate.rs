@@ -34,7 +34,7 @@ pub struct SimulateArgs {
     pub out: PathBuf,
 }
 
-pub(super) fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
+pub(super) fn cmd_simulate(a: &SimulateArgs) -> Result<(), Error> {
     let sc = scenario(&a.scenario)?;
     let (twin, flag) = match (a.no_faults, a.drop_faulty) {
         (true, _) => (Twin::NoFaults, "--no-faults"),
@@ -42,19 +42,19 @@ pub(super) fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
         _ => (Twin::Faulted, ""),
     };
     if twin != Twin::Faulted && !sc.is_fault_family() {
-        return Err(format!(
+        return Err(Error::Invalid(format!(
             "{flag} needs a scenario with faults ({}); {} has none",
             Scenario::FAULT_FAMILIES.map(Scenario::name).join(", "),
             sc.name()
-        ));
+        )));
     }
     let cfg = SimConfig {
         twin,
         route: a.route,
         ..SimConfig::default()
     };
-    let ds = simulate_with(&cfg, sc, a.seed, a.run, a.epochs).map_err(|e| e.to_string())?;
-    write_dataset(&ds, &a.out).map_err(|e| e.to_string())?;
+    let ds = simulate_with(&cfg, sc, a.seed, a.run, a.epochs)?;
+    write_dataset(&ds, &a.out)?;
     println!(
         "dgcc: wrote {}{} (route {}, seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods, {} faults) to {}",
         sc.name(),

@@ -39,7 +39,7 @@ pub const SWEEP_PARAMS: [&str; 5] = ["alpha", "gamma", "lambda_min", "eta", "sig
 
 /// Sets the swept parameter `name` (one of [`SWEEP_PARAMS`]) to `v`; any
 /// other name is an error, not a silent write to another field.
-pub(super) fn set_param(p: &mut Params<f64>, name: &str, v: f64) -> Result<(), String> {
+pub(super) fn set_param(p: &mut Params<f64>, name: &str, v: f64) -> Result<(), Error> {
     match name {
         "alpha" => p.alpha = v,
         "gamma" => p.gamma = v,
@@ -47,10 +47,10 @@ pub(super) fn set_param(p: &mut Params<f64>, name: &str, v: f64) -> Result<(), S
         "eta" => p.eta = v,
         "sigma_qp" => p.sigma_qp = v,
         _ => {
-            return Err(format!(
+            return Err(Error::Invalid(format!(
                 "unknown sweep parameter {name:?} (one of {})",
                 SWEEP_PARAMS.join(", ")
-            ));
+            )));
         }
     }
     Ok(())
@@ -85,14 +85,13 @@ pub fn sweep_variants() -> Vec<(&'static str, f64, Variant)> {
     out
 }
 
-pub(super) fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
+pub(super) fn cmd_sweep(a: &SweepArgs) -> Result<(), Error> {
     if a.mc < 1 {
         return Err("--mc must be at least 1".into());
     }
     make_dir(&a.out)?;
     let t0 = Instant::now();
-    let truth =
-        trajectory::generate(&RoutePlan::of(a.route), a.epochs).map_err(|e| e.to_string())?;
+    let truth = trajectory::generate(&RoutePlan::of(a.route), a.epochs)?;
     let sv = sweep_variants();
     let task = scenario_task(
         Scenario::Exp1Faults,
@@ -124,8 +123,7 @@ pub(super) fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
             else {
                 continue;
             };
-            let ps = crate::stats::period_stats(&series, &task.periods[task.cells[c].period].idx)
-                .map_err(|e| e.to_string())?;
+            let ps = crate::stats::period_stats(&series, &task.periods[task.cells[c].period].idx)?;
             let d = &accs[v].diag[c];
             csv.push_str(&format!(
                 "{pname},{value},{period},{:.6},{:.6},{},{},{},{}\n",

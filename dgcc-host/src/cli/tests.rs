@@ -16,7 +16,7 @@ fn set_param_knows_the_swept_names_and_refuses_others() {
     }
     let mut p = Params::<f64>::default();
     let e = set_param(&mut p, "sigma_qpp", 2.0).unwrap_err();
-    assert!(e.contains("unknown sweep parameter"), "{e}");
+    assert!(e.to_string().contains("unknown sweep parameter"), "{e}");
     assert_eq!(p, Params::default());
     assert_eq!(
         sweep_variants().len(),
@@ -38,7 +38,12 @@ fn algo_lists() {
         parse_algos("dgcc-akf,S-EKF").unwrap(),
         vec![Algorithm::DgccAkf, Algorithm::SEkf]
     );
-    assert!(parse_algos("kf").unwrap_err().contains("unknown algorithm"));
+    assert!(
+        parse_algos("kf")
+            .unwrap_err()
+            .to_string()
+            .contains("unknown algorithm")
+    );
 }
 
 /// Monte Carlo is bit-identical with 1 and 2 threads.
