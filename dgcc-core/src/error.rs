@@ -40,6 +40,34 @@ pub enum ConfigError {
     Robust,
 }
 
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            ConfigError::RateHz => "rate_hz must be finite and positive",
+            ConfigError::SigmaP0 => "sigma_p0 must be finite and positive",
+            ConfigError::SigmaV0 => "sigma_v0 must be finite and positive",
+            ConfigError::SigmaQp => "sigma_qp must be finite and not negative",
+            ConfigError::SigmaQv => "sigma_qv must be finite and not negative",
+            ConfigError::Sigma0Ub => "sigma0_ub must be finite and positive",
+            ConfigError::Sigma0Uu => "sigma0_uu must be finite and positive",
+            ConfigError::Alpha => "alpha must be in (0, 1]",
+            ConfigError::Gamma => "gamma must be in [0, 1]",
+            ConfigError::LambdaBounds => "lambda_min must be positive and at most lambda_max",
+            ConfigError::Eta => "eta must be finite and positive",
+            ConfigError::VbTau => "vb_tau must be finite and positive",
+            ConfigError::VbRho => "vb_rho must be in (0, 1]",
+            ConfigError::Iterations => {
+                "iteration bounds must be in 1..=50, tolerances not negative"
+            }
+            ConfigError::MccSigma => "mcc_sigma must be finite and positive",
+            ConfigError::RangeGuards => "range guards must be positive with min < max",
+            ConfigError::Robust => "a robust parameter is out of its stated range",
+        })
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
 /// Why a filter, site or step was refused. The filter state is untouched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -73,7 +101,7 @@ impl From<ConfigError> for Error {
 impl core::fmt::Display for Error {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            Error::Config(c) => write!(f, "parameter out of range: {c:?}"),
+            Error::Config(c) => write!(f, "parameter out of range: {c}"),
             Error::TooManyStations => f.write_str("more stations than the filter's capacity B"),
             Error::BadReference => f.write_str("no stations, or the reference is not a station"),
             Error::NonFiniteInput => f.write_str("non-finite station or initial-state value"),

@@ -50,22 +50,23 @@ pub enum Rejection {
     NotPositiveDefinite,
 }
 
-/// Counts of rejected messages, by reason.
+/// Counts of rejected messages, by reason (saturating, `u32` like
+/// [`crate::wire::WireDrops`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Rejections {
     /// [`Rejection::UnknownSender`].
-    pub unknown_sender: u16,
+    pub unknown_sender: u32,
     /// [`Rejection::Stale`].
-    pub stale: u16,
+    pub stale: u32,
     /// [`Rejection::Future`].
-    pub future: u16,
+    pub future: u32,
     /// [`Rejection::Duplicate`].
-    pub duplicate: u16,
+    pub duplicate: u32,
     /// [`Rejection::NonFinite`].
-    pub non_finite: u16,
+    pub non_finite: u32,
     /// [`Rejection::NotPositiveDefinite`].
-    pub not_positive_definite: u16,
+    pub not_positive_definite: u32,
 }
 
 impl Rejections {
@@ -84,12 +85,12 @@ impl Rejections {
 
     /// All rejections.
     pub fn total(&self) -> u32 {
-        self.unknown_sender as u32
-            + self.stale as u32
-            + self.future as u32
-            + self.duplicate as u32
-            + self.non_finite as u32
-            + self.not_positive_definite as u32
+        self.unknown_sender
+            .saturating_add(self.stale)
+            .saturating_add(self.future)
+            .saturating_add(self.duplicate)
+            .saturating_add(self.non_finite)
+            .saturating_add(self.not_positive_definite)
     }
 }
 

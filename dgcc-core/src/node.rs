@@ -743,12 +743,17 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
     /// This UAV's estimate of itself (spec §6a): after fusion for a
     /// cooperative filter, after the update for S-EKF.
     pub fn estimate(&self) -> Estimate<T> {
-        self.estimate_of(self.id)
+        // `id < L` is the constructor's invariant.
+        self.block_estimate(self.id.min(L - 1))
     }
 
-    /// This filter's estimate of UAV `u` (clamped to `L - 1`).
-    pub fn estimate_of(&self, u: usize) -> Estimate<T> {
-        let u = u.min(L - 1);
+    /// This filter's estimate of UAV `u`; `None` if `u` is not below `L`.
+    pub fn estimate_of(&self, u: usize) -> Option<Estimate<T>> {
+        (u < L).then(|| self.block_estimate(u))
+    }
+
+    /// The estimate held in UAV block `u < L`.
+    fn block_estimate(&self, u: usize) -> Estimate<T> {
         let h = 3 * L;
         let mut state = Kinematic::default();
         let mut tr = T::zero();

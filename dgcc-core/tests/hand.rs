@@ -315,6 +315,11 @@ fn construction_errors() {
         r.err(),
         Some(dgcc_core::Error::Config(dgcc_core::ConfigError::Alpha))
     );
+    // Both error types say what is wrong in words (host users print them).
+    assert_eq!(
+        dgcc_core::Error::Config(dgcc_core::ConfigError::Alpha).to_string(),
+        "parameter out of range: alpha must be in (0, 1]"
+    );
     let nan_start = [
         Kinematic {
             pos: [f64::NAN, 0.0, 0.0],

@@ -289,7 +289,10 @@ fn containment_rejects_an_inconsistent_message_and_accepts_a_consistent_one() {
     assert_eq!(c[1], 1.0);
     assert!(c[2] < 0.05, "{c:?}");
     assert!(rep.weights[2] < 0.05 * rep.weights[1], "{:?}", rep.weights);
-    let e = nodes[0].estimate_of(2).state.pos[0] - truth(2, 10.0).pos[0];
+    // A UAV index not below L has no estimate (it is not clamped to another).
+    assert!(nodes[0].estimate_of(3).is_none());
+    assert_eq!(nodes[0].estimate_of(0), Some(nodes[0].estimate()));
+    let e = nodes[0].estimate_of(2).unwrap().state.pos[0] - truth(2, 10.0).pos[0];
     assert!(e.abs() < 3.0, "fused UAV 2 east error {e} m");
     // Without containment the same message pulls the fused estimate.
     let mut p = Params::default();
@@ -307,7 +310,7 @@ fn containment_rejects_an_inconsistent_message_and_accepts_a_consistent_one() {
     bad.x[3 * 2] += 50.0;
     let rep = plain[0].fuse(&[m2[0], m2[1], bad]).unwrap();
     assert!(rep.containment.is_none());
-    let e2 = plain[0].estimate_of(2).state.pos[0] - truth(2, 10.0).pos[0];
+    let e2 = plain[0].estimate_of(2).unwrap().state.pos[0] - truth(2, 10.0).pos[0];
     assert!(e2.abs() > 10.0, "uncontained error {e2} m");
 }
 
