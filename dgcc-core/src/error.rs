@@ -3,6 +3,7 @@
 /// A parameter outside the range documented on [`crate::Params`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum ConfigError {
     /// `rate_hz` not finite and positive.
     RateHz,
@@ -71,6 +72,7 @@ impl core::error::Error for ConfigError {}
 /// Why a filter, site or step was refused. The filter state is untouched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum Error {
     /// A parameter is out of range.
     Config(ConfigError),

@@ -35,6 +35,7 @@ pub struct Message<T, const N: usize> {
 /// Why a message was not fused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum Rejection {
     /// The sender index is not below `L`.
     UnknownSender,

@@ -49,6 +49,7 @@ pub struct Estimate<T> {
 /// Report of [`Node::predict`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum PredictReport<T> {
     /// The first epoch: the initial state is its prior, nothing propagated.
     Initialised,
@@ -76,6 +77,7 @@ pub struct GroupReport<T> {
 /// Whether the local update was applied.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum UpdateOutcome {
     /// Applied.
     Updated,
@@ -104,6 +106,7 @@ pub struct UpdateReport<T, const L: usize, const B: usize> {
 /// Whether fusion was applied.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum FuseOutcome {
     /// Fused over the accepted messages (possibly just the own one).
     Fused,

@@ -33,6 +33,7 @@ pub struct UbRange<T> {
 /// Why a link's range did not become (part of) a row.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum DropReason {
     /// The range is NaN or infinite.
     NonFinite,
@@ -54,6 +55,7 @@ pub enum DropReason {
 /// What became of one link at this epoch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum LinkStatus {
     /// No range was given for this link.
     #[default]

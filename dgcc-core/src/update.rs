@@ -12,6 +12,7 @@ use nalgebra::{SMatrix, SVector};
 /// Why an update was not applied (the prior is kept).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum SkipReason {
     /// No rows at this epoch.
     NoObservations,

@@ -98,6 +98,7 @@ fn main() -> Result<(), String> {
                 let outcome = match rep.outcome {
                     UpdateOutcome::Updated => "updated".to_string(),
                     UpdateOutcome::Skipped(r) => format!("{r:?}"),
+                    other => format!("{other:?}"),
                 };
                 let reference = rep
                     .links

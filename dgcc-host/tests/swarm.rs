@@ -241,10 +241,7 @@ fn corruption_duplication_and_latency_are_counted() {
         // wire (a newer message came first) or at fusion (they came first).
         assert!(w.duplicate > 0 && w.duplicate <= l.duplicated, "{n:?}");
         assert!(f.stale > 0, "{n:?}");
-        assert!(
-            w.stale + u32::from(f.stale) <= l.delayed + l.duplicated,
-            "{n:?}"
-        );
+        assert!(w.stale + f.stale <= l.delayed + l.duplicated, "{n:?}");
         assert_eq!(w.bad_tag + w.replayed + w.unknown_sender, 0);
         assert!(n.not_fused >= l.lost);
     }

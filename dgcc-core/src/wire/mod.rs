@@ -210,6 +210,7 @@ impl fmt::Debug for Key {
 /// Why a message could not be encoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum EncodeError {
     /// The output buffer is too small; [`max_frame_len`] always suffices.
     BufferTooSmall,
@@ -220,6 +221,7 @@ pub enum EncodeError {
 /// Why a frame was dropped. Every variant is counted in [`WireDrops`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum WireError {
     /// Not a COBS frame: empty, a 0x00 inside, a block running past the end,
     /// or shorter than a header and a CRC once decoded.

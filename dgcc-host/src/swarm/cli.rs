@@ -123,10 +123,7 @@ pub fn drops_table(nodes: &[NodeStats]) -> String {
     for n in nodes {
         let (l, w, f) = (&n.link, &n.wire, &n.fusion);
         let wire_other = w.wrong_format + w.unknown_sender + w.non_finite + w.not_positive_definite;
-        let fuse_other = u32::from(f.unknown_sender)
-            + u32::from(f.future)
-            + u32::from(f.non_finite)
-            + u32::from(f.not_positive_definite);
+        let fuse_other = f.unknown_sender + f.future + f.non_finite + f.not_positive_definite;
         let _ = writeln!(
             s,
             "{:>3}  {:>6}  {:>4}  {:>8}  {:>9} | {:>10} {:>4} {:>3} {:>7} | {:>13} {:>3} {:>3} {:>3} {:>6} {:>5} {:>3} {:>5} | {:>11} {:>3} {:>5}",
