@@ -12,16 +12,16 @@ use std::hint::black_box;
 
 const SITE: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 
-struct Rng(u64);
+/// SplitMix64 (`rand_xoshiro`), Box-Muller normals.
+struct Rng(rand_xoshiro::SplitMix64);
 impl Rng {
+    fn new(seed: u64) -> Self {
+        use rand_xoshiro::rand_core::SeedableRng;
+        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
+    }
     fn normal(&mut self) -> f64 {
-        let mut u = || {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand_xoshiro::rand_core::Rng as _;
+        let mut u = || (self.0.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
         let (a, b) = (u().max(1e-300), u());
         (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
     }
@@ -80,7 +80,7 @@ fn setup<T: Real, const L: usize, const N: usize, const M: usize>(
     let mut nodes: Vec<Node<T, L, N, 6, M>> = (0..L)
         .map(|i| Node::new(i, algo, Params::default(), site.clone(), &init).unwrap())
         .collect();
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     let steady = 40u32;
     for k in 0..=steady {
         let t = k as f64 * 0.1;
@@ -183,7 +183,7 @@ fn s_ekf<T: Real>(c: &mut Criterion, name: &str) {
     }];
     let mut n: Node<T, 1, 6, 6, 5> =
         Node::new(0, Algorithm::SEkf, Params::default(), site, &init).unwrap();
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     for k in 0..40u32 {
         n.predict(k, T::lit(k as f64 * 0.1)).unwrap();
         let (_, ub) = observe::<T>(0, 1, k as f64 * 0.1, &mut rng);

@@ -177,7 +177,7 @@ fn swarm_case<T: Real>(
     loss: f64,
     epochs: u32,
 ) -> Result<(), String> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let w = world(&mut rng);
     let st: Vec<[T; 3]> = w.stations.iter().map(|s| s.map(T::lit)).collect();
     let site = Site::<T, 6>::new(&st, (rng.next_u64() % 6) as usize).map_err(|e| e.to_string())?;
@@ -293,7 +293,7 @@ fn swarm_case<T: Real>(
 
 /// S-EKF: one 6-state filter per UAV, U-B rows only, arbitrary input.
 fn s_ekf_case<T: Real>(seed: u64, fault_rate: f64, loss: f64, epochs: u32) -> Result<(), String> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let w = world(&mut rng);
     let st: Vec<[T; 3]> = w.stations.iter().map(|s| s.map(T::lit)).collect();
     let site = Site::<T, 6>::new(&st, 0).map_err(|e| e.to_string())?;

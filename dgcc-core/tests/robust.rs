@@ -12,7 +12,7 @@ use dgcc_core::{Algorithm, Params, RobustParams, UbRange, UuRange};
 
 /// Runs the swarm noise-free for `warm` epochs; returns the nodes (fused).
 fn warm_swarm(algo: Algorithm, params: Params<f64>, warm: u32) -> Vec<Node3<f64>> {
-    let mut rng = common::Rng(7);
+    let mut rng = common::Rng::new(7);
     let init = initial::<f64>();
     let mut nodes: Vec<Node3<f64>> = (0..3)
         .map(|i| Node3::<f64>::new(i, algo, params, site::<f64>(), &init).unwrap())
@@ -39,7 +39,7 @@ fn faulted(
     ub_fault: [f64; 6],
     uu_fault: [f64; 3],
 ) -> (Vec<UuRange<f64>>, Vec<UbRange<f64>>) {
-    let mut rng = common::Rng(1);
+    let mut rng = common::Rng::new(1);
     let obs = observe(k, &mut rng, 0.0, 0.0, false);
     let uu = obs.uu[0]
         .iter()
@@ -124,7 +124,7 @@ fn all_off_is_d_ekf_and_equal_link_variances_give_the_structured_r() {
     let mut links = off;
     links.robust.links = true;
     let init = initial::<f64>();
-    let mut rng = common::Rng(3);
+    let mut rng = common::Rng::new(3);
     let obs = observe(0, &mut rng, 2.0, 1.5, false);
     let mut r = Node3::<f64>::new(0, Algorithm::DgccRobust, links, site(), &init).unwrap();
     let mut d = Node3::<f64>::new(0, Algorithm::DEkf, Params::default(), site(), &init).unwrap();
@@ -212,7 +212,7 @@ fn a_persistent_link_noise_is_learned_on_that_link_only() {
     // variances do not move.
     let mut nodes = warm_swarm(Algorithm::DgccRobust, with_links(), 100);
     let n = &mut nodes[0];
-    let mut rng = common::Rng(11);
+    let mut rng = common::Rng::new(11);
     for k in 100..400 {
         n.predict(k, k as f64 * 0.1).unwrap();
         let mut f = [0.0; 6];
@@ -239,7 +239,7 @@ fn a_manoeuvre_inflates_the_process_noise_not_the_links() {
     let n = &mut nodes[0];
     let before = *n.link_noise();
     n.predict(100, 10.0).unwrap();
-    let mut rng = common::Rng(1);
+    let mut rng = common::Rng::new(1);
     let obs = observe(100, &mut rng, 0.0, 0.0, false);
     let t = truth(0, 10.0).pos;
     let shifted = [t[0] + 6.0, t[1] - 4.0, t[2] + 3.0];
@@ -271,7 +271,7 @@ fn a_manoeuvre_inflates_the_process_noise_not_the_links() {
 #[test]
 fn containment_rejects_an_inconsistent_message_and_accepts_a_consistent_one() {
     let mut nodes = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
-    let mut rng = common::Rng(5);
+    let mut rng = common::Rng::new(5);
     let obs = observe(100, &mut rng, 0.0, 0.0, false);
     let mut msgs: Vec<Msg3<f64>> = Vec::new();
     for (i, n) in nodes.iter_mut().enumerate() {
@@ -298,7 +298,7 @@ fn containment_rejects_an_inconsistent_message_and_accepts_a_consistent_one() {
     let mut p = Params::default();
     p.robust.containment = false;
     let mut plain = warm_swarm(Algorithm::DgccRobust, p, 100);
-    let mut rng = common::Rng(5);
+    let mut rng = common::Rng::new(5);
     let obs = observe(100, &mut rng, 0.0, 0.0, false);
     let mut m2: Vec<Msg3<f64>> = Vec::new();
     for (i, n) in plain.iter_mut().enumerate() {

@@ -17,15 +17,16 @@ const KEY: [u8; 32] = [
     0x11, 0xf2, 0x6e, 0x83, 0x4c, 0xb7, 0x29, 0x90, 0xd1, 0x05, 0x7a, 0xe8, 0x36, 0x5f, 0xc4, 0x1b,
 ];
 
-/// SplitMix64.
-struct Rng(u64);
+/// SplitMix64 (`rand_xoshiro`).
+struct Rng(rand_xoshiro::SplitMix64);
 impl Rng {
+    fn new(seed: u64) -> Self {
+        use rand_xoshiro::rand_core::SeedableRng;
+        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
+    }
     fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        use rand_xoshiro::rand_core::Rng as _;
+        self.0.next_u64()
     }
     /// Uniform in [-1, 1).
     fn unit(&mut self) -> f64 {
@@ -36,7 +37,7 @@ impl Rng {
 /// A valid message: random x (positions ~ km, velocities ~ 100 m/s) and a
 /// random SPD `P = A A^T + N I` (scaled), through `Message::from_posterior`.
 fn message<T: WireScalar, const N: usize>(sender: u8, epoch: u32, seed: u64) -> Message<T, N> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let x = SVector::<T, N>::from_fn(|i, _| {
         T::lit(rng.unit() * if i % 6 < 3 { 5000.0 } else { 100.0 })
     });

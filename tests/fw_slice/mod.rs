@@ -49,15 +49,17 @@ pub const S_UU: f64 = 1.5;
 
 pub const SITE: [[f64; 3]; STATIONS] = dgcc_core::SPEC_SITE_ENU;
 
-/// SplitMix64 (as in the core's tests), Box-Muller normals with `libm`.
-struct Rng(u64);
+/// SplitMix64 (`rand_xoshiro`, as in the core's tests), Box-Muller normals
+/// with `libm`.
+struct Rng(rand_xoshiro::SplitMix64);
 impl Rng {
+    fn new(seed: u64) -> Self {
+        use rand_xoshiro::rand_core::SeedableRng;
+        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
+    }
     fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        use rand_xoshiro::rand_core::Rng as _;
+        self.0.next_u64()
     }
     fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
@@ -135,7 +137,7 @@ pub fn generate() -> Vec<u8> {
             f32le(&mut out, (k.vel[a] + 0.5 * off[u][a]) as f32);
         }
     }
-    let mut rng = Rng(SEED);
+    let mut rng = Rng::new(SEED);
     for k in 0..EPOCHS {
         let t = k as f64 * 0.1;
         f32le(&mut out, epoch_time(k));

@@ -10,16 +10,17 @@ pub const SITE: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 pub type Node3<T> = node!(T, 3, 6);
 pub type Msg3<T> = dgcc_core::message!(T, 3);
 
-/// SplitMix64: deterministic, platform independent.
+/// SplitMix64 (`rand_xoshiro`): deterministic, platform independent.
 #[derive(Clone, Debug)]
-pub struct Rng(pub u64);
+pub struct Rng(rand_xoshiro::SplitMix64);
 impl Rng {
+    pub fn new(seed: u64) -> Self {
+        use rand_xoshiro::rand_core::SeedableRng;
+        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
+    }
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        use rand_xoshiro::rand_core::Rng as _;
+        self.0.next_u64()
     }
     pub fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
@@ -131,7 +132,7 @@ pub fn run_swarm<T: Real>(
     seed: u64,
     fault: bool,
 ) -> Vec<[[f64; 3]; 3]> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let init = initial::<T>();
     let mut nodes: Vec<Node3<T>> = (0..3)
         .map(|i| Node3::<T>::new(i, algo, params, site::<T>(), &init).unwrap())
