@@ -11,9 +11,9 @@
 //! printing the mean of RMS3D(t) per period for UAV 3 and for all UAVs.
 
 use dgcc_core::{Algorithm, Params, RobustParams};
-use dgcc_host::cli::scenario_task;
 use dgcc_host::dataset::Period;
 use dgcc_host::engine::{Prepared, Start};
+use dgcc_host::montecarlo::scenario_task;
 use dgcc_host::montecarlo::{self, Grid, McOptions, Task, Variant, cells, eval_periods};
 use dgcc_host::sim::observe::{Scenario, SimConfig, simulate_on_truth};
 use dgcc_host::sim::trajectory::{self, RoutePlan};

@@ -20,7 +20,10 @@ use rayon::prelude::*;
 use crate::consistency::{NeesAcc, nees3};
 use crate::dataset::{Dataset, Period};
 use crate::engine::{self, Output, Prepared, Start};
+use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_on_truth};
+use crate::sim::trajectory;
 use crate::stats::{self, BcaConfig, EffectLabel};
+use crate::turns;
 
 /// The epochs and truth the errors are evaluated on.
 #[derive(Clone, Debug)]
@@ -769,6 +772,60 @@ pub fn summarise(
     }
     Ok(rows)
 }
+
+// ------------------------------------------------ tasks of the simulated scenarios
+
+/// The name of a scenario's task: the scenario's name, with `-twin`
+/// (fault-free twin) or `-clairvoyant` (faulty rows removed) appended.
+pub fn task_name(sc: Scenario, twin: Twin) -> String {
+    match twin {
+        Twin::Faulted => sc.name().into(),
+        Twin::NoFaults => format!("{}-twin", sc.name()),
+        Twin::DropFaulty => format!("{}-clairvoyant", sc.name()),
+    }
+}
+
+/// A simulated scenario as a Monte Carlo task (common random numbers: run
+/// k is `simulate_on_truth(cfg, scenario, truth, seed, k)` for every
+/// variant), named by [`task_name`]. A twin (`cfg.twin`) has the same
+/// truth, noise and evaluation periods as its faulted scenario.
+pub fn scenario_task<'a>(
+    sc: Scenario,
+    truth: &'a [crate::dataset::TruthRow],
+    seed: u64,
+    cfg: SimConfig,
+    variants: Vec<Variant>,
+) -> Result<Task<'a>, crate::Error> {
+    let epochs = (truth.len() / trajectory::UAVS) as u32;
+    let ds0 = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, 0)?;
+    let grid = Grid::from_dataset(&ds0, 0, epochs.saturating_sub(1)).ok_or("no truth")?;
+    // The turn and straight sets of each UAV after convergence (§11), beside
+    // the scenario's periods; the truth is common to every run.
+    let mut defs = ds0.meta.periods.clone();
+    defs.extend(turns::turn_periods(
+        truth,
+        trajectory::UAVS,
+        TURN_FROM_EPOCH,
+    ));
+    let periods = eval_periods(&defs, &grid);
+    let cells = cells(&periods, grid.uavs);
+    Ok(Task {
+        name: task_name(sc, cfg.twin),
+        grid,
+        periods,
+        cells,
+        variants,
+        make: Box::new(move |k| {
+            let ds = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, k)?;
+            let prep = Prepared::new(&ds, None)?;
+            let start = Start::from_dataset(&ds, &prep)?;
+            Ok((prep, start))
+        }),
+    })
+}
+
+/// First epoch of the turn evaluation: the end of Table 4's convergence (30 s).
+pub const TURN_FROM_EPOCH: u32 = 300;
 
 #[cfg(test)]
 mod tests {

@@ -594,6 +594,77 @@ pub fn table5_md(rows: &[SummaryRow], runs: usize, epochs: u32) -> String {
     s
 }
 
+/// Cost account of a Monte Carlo: per algorithm, UAV-epochs, CPU seconds, us per UAV-epoch.
+pub fn timing_md(tasks: &[Task<'_>], accs: &[Vec<Acc>], wall_s: f64, threads: usize) -> String {
+    let mut per: Vec<(String, usize, f64)> = Vec::new();
+    for (t, task) in tasks.iter().enumerate() {
+        for (v, var) in task.variants.iter().enumerate() {
+            let a = &accs[t][v];
+            match per.iter_mut().find(|p| p.0 == var.name) {
+                Some(p) => {
+                    p.1 += a.uav_epochs;
+                    p.2 += a.elapsed.as_secs_f64();
+                }
+                None => per.push((var.name.clone(), a.uav_epochs, a.elapsed.as_secs_f64())),
+            }
+        }
+    }
+    let cpu: f64 = per.iter().map(|p| p.2).sum();
+    let ue: usize = per.iter().map(|p| p.1).sum();
+    let mut s = format!(
+        "### Cost\n\nWall time {wall_s:.1} s on {threads} threads; {ue} UAV-epochs, {cpu:.1} s of job time \
+         (one job = one algorithm over one run, including the error bookkeeping).\n\n\
+         | algorithm | UAV-epochs | job time (s) | share | us per UAV-epoch |\n|---|---|---|---|---|\n"
+    );
+    for (name, n, secs) in &per {
+        s.push_str(&format!(
+            "| {name} | {n} | {secs:.1} | {:.0} % | {:.1} |\n",
+            100.0 * secs / cpu.max(1e-12),
+            1e6 * secs / (*n).max(1) as f64
+        ));
+    }
+    s
+}
+
+pub fn sweep_md(points: &[crate::plots::SweepPoint], mc: u32, epochs: u32) -> String {
+    let mut s = format!(
+        "### Sensitivity of DGCC-AKF, UAV3 of exp1-faults ({mc} MC runs, {epochs} epochs; other parameters at the defaults)\n\n\
+         Mean RMS3D(t) per period (m); floor: share of UAV3's epochs whose adaptive variance sat at its floor (U-U / U-B); \
+         lambda: mean compensation coefficient (U-U / U-B), over all epochs.\n\n\
+         | parameter | value | normal | uu-fault | ub-fault | concurrent | all | floor uu / ub | lambda uu / ub |\n\
+         |---|---|---|---|---|---|---|---|---|\n"
+    );
+    let mut keys: Vec<(&str, f64)> = points.iter().map(|p| (p.param, p.value)).collect();
+    keys.dedup();
+    let pct = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.0} %", 100.0 * v));
+    let l3 = |x: Option<f64>| x.map_or("-".into(), |v| format!("{v:.3}"));
+    for (param, value) in keys {
+        let ps: Vec<&crate::plots::SweepPoint> = points
+            .iter()
+            .filter(|p| p.param == param && p.value == value)
+            .collect();
+        let m = |name: &str| {
+            ps.iter()
+                .find(|p| p.period == name)
+                .map_or("-".into(), |p| format!("{:.2}", p.mean))
+        };
+        let all = ps.iter().find(|p| p.period == "all");
+        s.push_str(&format!(
+            "| {param} | {value} | {} | {} | {} | {} | {} | {} / {} | {} / {} |\n",
+            m("normal"),
+            m("uu-fault"),
+            m("ub-fault"),
+            m("concurrent"),
+            m("all"),
+            pct(all.and_then(|p| p.floor_uu)),
+            pct(all.and_then(|p| p.floor_ub)),
+            l3(all.and_then(|p| p.lambda_uu)),
+            l3(all.and_then(|p| p.lambda_ub)),
+        ));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -13,9 +13,7 @@ mod sweep;
 #[cfg(test)]
 mod tests;
 
-pub use reproduce::{
-    FAULT_FAMILIES, ReproduceArgs, TURN_FROM_EPOCH, scenario_task, task_name, timing_md,
-};
+pub use reproduce::{FAULT_FAMILIES, ReproduceArgs};
 pub use run::RunArgs;
 pub use simulate::SimulateArgs;
 pub use sweep::{SIGMA_QP_VALUES, SWEEP_PARAMS, SWEEP_VALUES, SweepArgs, sweep_variants};
@@ -40,10 +38,10 @@ use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::engine::{Prepared, Start};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
-    self, Acc, Grid, McOptions, SummaryRow, Task, Variant, cells, eval_periods,
+    self, Grid, McOptions, SummaryRow, Task, Variant, cells, eval_periods, scenario_task,
 };
-use crate::report;
-use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_on_truth, simulate_with};
+use crate::report::{self, sweep_md, timing_md};
+use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_with};
 use crate::sim::replay::redraw_all;
 use crate::sim::trajectory::{self, Route, RoutePlan};
 use crate::sim::visibility::{self, Visibility};

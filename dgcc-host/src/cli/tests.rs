@@ -1,6 +1,5 @@
 //! Tests of the commands' helpers.
 
-use super::reproduce::*;
 use super::sweep::*;
 use super::*;
 
