@@ -36,6 +36,8 @@
 use super::error::{StatsError, check_finite, check_nonempty_finite};
 use super::metrics::{mean_unchecked, quantile_sorted};
 use super::normal::{ndtr, ndtri};
+use rand::{Rng as _, SeedableRng as _};
+use rand_xoshiro::Xoshiro256StarStar;
 
 /// Number of bootstrap resamples of spec §9.
 pub const DEFAULT_RESAMPLES: usize = 2000;
@@ -115,7 +117,7 @@ pub fn bootstrap_means(data: &[f64], resamples: usize, seed: u64) -> Result<Vec<
     for _ in 0..resamples {
         let mut s = 0.0;
         for _ in 0..n {
-            s += data[rng.below(n as u64) as usize];
+            s += data[below(&mut rng, n as u64) as usize];
         }
         out.push(s / n as f64);
     }
@@ -129,7 +131,7 @@ pub fn bootstrap_means(data: &[f64], resamples: usize, seed: u64) -> Result<Vec<
 pub fn resample_indices(n: usize, resamples: usize, seed: u64) -> Vec<usize> {
     let mut rng = Xoshiro256StarStar::seed_from_u64(seed);
     (0..n * resamples)
-        .map(|_| rng.below(n as u64) as usize)
+        .map(|_| below(&mut rng, n as u64) as usize)
         .collect()
 }
 
@@ -266,35 +268,19 @@ fn zero_width(data: &[f64], confidence: f64) -> Option<BcaInterval> {
     }
 }
 
-/// The resampling stream: xoshiro256** 1.0 (Blackman & Vigna 2018) from
-/// `rand_xoshiro`, seeded through SplitMix64 (its `seed_from_u64`), with
-/// Lemire's unbiased bounded integers on top (`rand`'s own ranges use
-/// another method, which would change every index).
-#[derive(Debug, Clone)]
-struct Xoshiro256StarStar(rand_xoshiro::Xoshiro256StarStar);
-
-impl Xoshiro256StarStar {
-    fn seed_from_u64(seed: u64) -> Self {
-        use rand::SeedableRng;
-        Self(rand_xoshiro::Xoshiro256StarStar::seed_from_u64(seed))
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        use rand::Rng;
-        self.0.next_u64()
-    }
-
-    /// Uniform integer in `0..n` (`n >= 1`), Lemire's multiply-and-reject.
-    fn below(&mut self, n: u64) -> u64 {
-        let mut m = u128::from(self.next_u64()) * u128::from(n);
-        if (m as u64) < n {
-            let threshold = n.wrapping_neg() % n;
-            while (m as u64) < threshold {
-                m = u128::from(self.next_u64()) * u128::from(n);
-            }
+/// Uniform integer in `0..n` (`n >= 1`) from the resampling stream,
+/// xoshiro256** 1.0 (Blackman & Vigna 2018) seeded through SplitMix64
+/// (`rand_xoshiro`'s `seed_from_u64`): Lemire's multiply-and-reject
+/// (`rand`'s own ranges use another method, which would change every index).
+fn below(rng: &mut Xoshiro256StarStar, n: u64) -> u64 {
+    let mut m = u128::from(rng.next_u64()) * u128::from(n);
+    if (m as u64) < n {
+        let threshold = n.wrapping_neg() % n;
+        while (m as u64) < threshold {
+            m = u128::from(rng.next_u64()) * u128::from(n);
         }
-        (m >> 64) as u64
     }
+    (m >> 64) as u64
 }
 
 #[cfg(test)]
