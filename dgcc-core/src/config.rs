@@ -241,6 +241,39 @@ pub struct RobustParams<T> {
     /// `robust_weights`: IGG-III equivalent weights on standardised
     /// per-station / per-peer residuals, by iteratively reweighted updates.
     pub robust_weights: bool,
+    /// `joint_test` (with `robust_weights`): each link's weight comes from
+    /// Baarda's w-test on the whole innovation vector,
+    /// `w = c^T S^-1 v / sqrt(c^T S^-1 c)` with `S = H P- H^T + R`, the
+    /// link at its own nominal variance and the others at their current
+    /// weights (`c`: how a fault of that link enters the rows). Under no
+    /// fault `w ~ N(0, 1)` whatever the geometry, so the IGG-III levels keep
+    /// their meaning; the other rows and the prediction together say what
+    /// the link should have read, so a bias that a weak axis of P- could
+    /// explain in the marginal test is still seen. Off: the marginal test
+    /// of each raw residual (median-centred, standardised by its own
+    /// predicted std), reweighted on posterior residuals.
+    pub joint_test: bool,
+    /// `joint_test`: the IGG-III `k0` of the w-test, above which the
+    /// largest statistic of a round is down-weighted, > 0, < k1 (2.5: the
+    /// search acts on the largest of the epoch's n statistics, so the level
+    /// is a per-epoch one: with n = 8 links a healthy epoch has a statistic
+    /// above 2.5 with probability 1 - 0.9876^8 = 9.5 %, above 2.0 with
+    /// 31 %; the marginal test keeps `k0`).
+    pub joint_k0: T,
+    /// `persistent` (with `joint_test`): cap each link's weight by a test of
+    /// the mean of its recent w-statistics, each judged against the other
+    /// links of its epoch (see `bias_alpha`), so that a bias too small to
+    /// see in one epoch is seen over many.
+    pub persistent: bool,
+    /// `persistent`: fading-memory coefficient of each link's persistent-
+    /// bias test, in (0, 1] (0.1: a memory of ~10 epochs = 1 s at 10 Hz).
+    /// The mean of a link's w over the memory has std `sqrt(a / (2 - a))`
+    /// = 0.23 under no fault, so a bias of one w-unit, invisible epoch by
+    /// epoch, stands at 4.4 std after a few memories and gets the IGG-III
+    /// weight of that; each epoch's w enters winsorised at `k1`, so a single
+    /// spike moves the mean by at most `a k1` = 0.49 and does not set the
+    /// link aside. Not fed on manoeuvre epochs.
+    pub bias_alpha: T,
     /// `manoeuvre`: when the median squared standardised innovation of the
     /// epoch's rows is far above its chi-square(1) value, inflate the own
     /// UAV's block of the predicted covariance instead of R.
@@ -276,7 +309,11 @@ pub struct RobustParams<T> {
     /// Floor of a robust weight, in (0, 1] (1e-4: the row's std is inflated
     /// at most 100x, so R stays finite and well conditioned).
     pub weight_floor: T,
-    /// Reweighting iterations (a fixed count, for determinism), 1..=10 (3).
+    /// Reweighting iterations (a fixed count, for determinism), 1..=10 (3:
+    /// with `joint_test`, the first round sees every link at its nominal
+    /// variance, the second tests each link with the worst ones already
+    /// down-weighted, which is what separates two simultaneous faults; the
+    /// third settles the weights).
     pub iterations: u8,
     /// Manoeuvre threshold on the median of the squared standardised
     /// innovations, > 0 (2.0: for 7 rows the sample median of chi-square(1)
@@ -295,6 +332,10 @@ impl<T: Real> Default for RobustParams<T> {
         RobustParams {
             links: false,
             robust_weights: true,
+            joint_test: true,
+            persistent: true,
+            joint_k0: T::lit(2.5),
+            bias_alpha: T::lit(0.1),
             manoeuvre: true,
             containment: true,
             link_alpha: T::lit(0.02),
@@ -334,6 +375,10 @@ impl<T: Real> RobustParams<T> {
             && self.link_alpha <= T::one()
             && self.link_cap.finite()
             && self.link_cap >= T::one()
+            && pos(self.joint_k0)
+            && self.k1 > self.joint_k0
+            && pos(self.bias_alpha)
+            && self.bias_alpha <= T::one()
             && pos(self.link_floor)
             && self.link_floor <= self.link_cap
             && pos(self.k0)
@@ -355,6 +400,10 @@ impl<T: Real> RobustParams<T> {
         RobustParams {
             links: self.links,
             robust_weights: self.robust_weights,
+            joint_test: self.joint_test,
+            persistent: self.persistent,
+            joint_k0: c(self.joint_k0),
+            bias_alpha: c(self.bias_alpha),
             manoeuvre: self.manoeuvre,
             containment: self.containment,
             link_alpha: c(self.link_alpha),

@@ -15,6 +15,17 @@
 //!   the reference); each is standardised by its predicted std and given an
 //!   IGG-III weight (Yang 2002), applied as `s_b / w_b`; the update is
 //!   iterated a fixed number of times on the posterior residuals.
+//! * `joint_test` (with `robust_weights`, the default): the weights come
+//!   instead from Baarda's w-test of each link on the whole innovation
+//!   vector (`S = H P- H^T + R`, the other links at their current weights),
+//!   searched one link per round (data snooping), so that the other rows
+//!   and the prediction say what a link should have read and two faults do
+//!   not hide each other; no posterior reweighting.
+//! * `persistent` (with `joint_test`): each link's weight is capped by a
+//!   test of the fading-memory mean of its w-statistics, computed against
+//!   the other links of the epoch (the own position's prediction counted
+//!   at 1/100 of its information), so that a bias too small for one epoch
+//!   is seen over many.
 //! * `manoeuvre`: if the median of the squared standardised innovations of
 //!   all rows is above `manoeuvre_median`, the model is wrong, not the
 //!   links: the own UAV's 6-state block of the predicted covariance is
@@ -45,6 +56,12 @@ pub struct LinkNoise<T, const L: usize, const B: usize> {
     pub peer_var: [T; L],
     /// The peer link has fed the estimate at least once.
     pub peer_seen: [bool; L],
+    /// `joint_test`: per station, the exponentially weighted mean of its
+    /// w-test statistic (each epoch's value winsorised at `k1`), the
+    /// evidence of a persistent bias (dimensionless).
+    pub station_bias: [T; B],
+    /// `joint_test`: the same per U-U peer.
+    pub peer_bias: [T; L],
 }
 
 impl<T: Real, const L: usize, const B: usize> LinkNoise<T, L, B> {
@@ -55,6 +72,8 @@ impl<T: Real, const L: usize, const B: usize> LinkNoise<T, L, B> {
             station_seen: [false; B],
             peer_var: [s0_uu; L],
             peer_seen: [false; L],
+            station_bias: [T::zero(); B],
+            peer_bias: [T::zero(); L],
         }
     }
 }
@@ -338,7 +357,9 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
         }
     }
 
-    // Initial weights from the prior innovations.
+    // Weights: the joint w-test on the prior innovations (iterated inside),
+    // or the marginal test of each raw residual (iterated below on the
+    // posterior residuals).
     let weigh = |t: T| {
         if rp.robust_weights {
             igg3(t, rp.k0, rp.k1, rp.weight_floor)
@@ -348,12 +369,72 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     };
     let mut w_st = [T::one(); B];
     let mut w_pe = [T::one(); L];
-    for k in 0..n_st {
-        w_st[raw.station[k] % B] = weigh(e_st[k] / std_st(k, &poo));
-    }
-    for i in 0..muu {
-        let j = (rows.link[i] as usize) % L;
-        w_pe[j] = weigh(rows.z[i] / (proj.hph[(i, i)] + pe_var[j]).sqrt());
+    let joint = rp.robust_weights && rp.joint_test;
+    let mut tests = Tests::<T, L, B>::default();
+    if joint {
+        let mut p_st = [T::one(); B];
+        let mut p_pe = [T::one(); L];
+        if rp.persistent {
+            // The persistent-bias test: the mean of w over the memory has std
+            // sqrt(a / (2 - a)) when the w are independent N(0, 1).
+            // That std holds while the filter is consistent; when every link's
+            // mean has moved (a wrong model, the convergence from a coarse
+            // start) the spread of the means across the links is the scale
+            // (median |mean| / 0.6745, the normal MAD), so a link is set aside
+            // only for a bias of its own.
+            let mut sd = (rp.bias_alpha / (T::lit(2.0) - rp.bias_alpha)).sqrt();
+            let mut buf = [T::zero(); BUF];
+            let mut n = 0;
+            for i in 0..m {
+                if n < BUF {
+                    buf[n] = if i < muu {
+                        links.peer_bias[(rows.link[i] as usize) % L].abs()
+                    } else {
+                        links.station_bias[(rows.link[i] as usize) % B].abs()
+                    };
+                    n += 1;
+                }
+            }
+            if let (Some(r), true, true) = (rows.reference, m > muu, n < BUF) {
+                buf[n] = links.station_bias[(r as usize) % B].abs();
+                n += 1;
+            }
+            let spread = median(&mut buf[..n]) / T::lit(0.6745);
+            if spread > sd {
+                sd = spread;
+            }
+            for b in 0..B {
+                p_st[b] = igg3(
+                    links.station_bias[b] / sd,
+                    rp.joint_k0,
+                    rp.k1,
+                    rp.weight_floor,
+                );
+            }
+            for j in 0..L {
+                p_pe[j] = igg3(links.peer_bias[j] / sd, rp.joint_k0, rp.k1, rp.weight_floor);
+            }
+        }
+        tests = joint_weights(rows, &proj.hph, &st_var, &pe_var, rp, (&p_st, &p_pe))?;
+        w_st = tests.w_st;
+        w_pe = tests.w_pe;
+        // What feeds the persistent-bias means: each link against the
+        // others (RELATIVE_SCALE), with the weights just found.
+        if rp.persistent {
+            let rel = hph_relative(rows, &proj.hph, &proj.pht, &poo, T::lit(RELATIVE_SCALE));
+            if link_stats(rows, &rel, &st_var, &pe_var, &mut tests).is_err() {
+                tests.t_st = [None; B];
+                tests.t_pe = [None; L];
+            }
+        }
+    } else {
+        for k in 0..n_st {
+            w_st[raw.station[k] % B] = weigh(e_st[k] / std_st(k, &poo));
+        }
+        for i in 0..muu {
+            let j = (rows.link[i] as usize) % L;
+            w_pe[j] = weigh(rows.z[i] / (proj.hph[(i, i)] + pe_var[j]).sqrt());
+        }
     }
 
     // Reference for conditioning: the station of least effective variance
@@ -375,7 +456,11 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     }
 
     // Iteratively reweighted updates (fixed count).
-    let iters = if rp.robust_weights { rp.iterations } else { 1 };
+    let iters = if rp.robust_weights && !joint {
+        rp.iterations
+    } else {
+        1
+    };
     let mut k = SMatrix::<T, N, M>::zeros();
     let mut dx = SVector::<T, N>::zeros();
     let mut r = SMatrix::<T, M, M>::zeros();
@@ -457,6 +542,33 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
         return Err(SkipReason::NonFinite);
     }
 
+    if joint && rp.persistent && report.inflation == T::one() {
+        let a = rp.bias_alpha;
+        let feed = |m: &mut T, t: T| {
+            let t = if t > rp.k1 {
+                rp.k1
+            } else if t < -rp.k1 {
+                -rp.k1
+            } else {
+                t
+            };
+            let v = (T::one() - a) * *m + a * t;
+            if v.finite() {
+                *m = v;
+            }
+        };
+        for b in 0..B {
+            if let Some(t) = tests.t_st[b] {
+                feed(&mut links.station_bias[b], t);
+            }
+        }
+        for j in 0..L {
+            if let Some(t) = tests.t_pe[j] {
+                feed(&mut links.peer_bias[j], t);
+            }
+        }
+    }
+
     // Report, then learn the link variances from the prior residuals
     // (winsorised at k1 predicted std), unless the epoch was a manoeuvre.
     for kk in 0..n_st {
@@ -517,6 +629,254 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     Ok(Posterior { dx, r })
 }
 
+/// The outcome of [`joint_weights`]: per link its weight and its last
+/// w-test statistic (`None`: no row this epoch).
+struct Tests<T, const L: usize, const B: usize> {
+    w_st: [T; B],
+    w_pe: [T; L],
+    t_st: [Option<T>; B],
+    t_pe: [Option<T>; L],
+}
+
+impl<T: Real, const L: usize, const B: usize> Default for Tests<T, L, B> {
+    fn default() -> Self {
+        Tests {
+            w_st: [T::one(); B],
+            w_pe: [T::one(); L],
+            t_st: [None; B],
+            t_pe: [None; L],
+        }
+    }
+}
+
+/// The joint weights of `joint_test` (module docs): Baarda's data
+/// snooping on the prior innovations `rows.z`, in at most `rp.iterations`
+/// rounds, each link's weight capped by its persistent-bias weight
+/// `persist` (stations, peers). Each round tests every link; the links
+/// already down-weighted get the IGG-III weight of their new statistic
+/// (which may give a link caught in the shadow of a worse one its full
+/// weight back), and of the links still at full weight only the one with
+/// the largest `|w|`, if above `k0`, is down-weighted. So two simultaneous
+/// faults are separated one round after the other instead of
+/// contaminating each other's tests, and a round that changes nothing ends
+/// the search.
+///
+/// For a link whose fault moves the rows by `c` (a U-U row or a
+/// non-reference station: its own row; the reference station: every single
+/// difference), with `S = H P- H^T + R_eff`, `a = c^T S^-1 v`,
+/// `q = c^T S^-1 c` and `d = s_nominal - s_eff <= 0` of that link, the
+/// statistic with the link itself at its nominal variance is
+/// `w = a / sqrt(q (1 + d q))` (Sherman-Morrison on `S + d c c^T`, which is
+/// SPD, so `1 + d q > 0`).
+fn joint_weights<T: Real, const L: usize, const B: usize, const M: usize>(
+    rows: &Rows<T, M>,
+    hph: &SMatrix<T, M, M>,
+    st_var: &[T; B],
+    pe_var: &[T; L],
+    rp: &crate::config::RobustParams<T>,
+    persist: (&[T; B], &[T; L]),
+) -> Result<Tests<T, L, B>, SkipReason> {
+    let (m, muu) = (rows.m, rows.m_uu);
+    let reference = rows.reference.map(usize::from).filter(|_| m > muu);
+    let mut out = Tests::<T, L, B>::default();
+    let cap = |w: T, p: T| if p < w { p } else { w };
+    // Start from the persistent-bias weights of the links present.
+    for i in 0..m {
+        if i < muu {
+            let j = (rows.link[i] as usize) % L;
+            out.w_pe[j] = persist.1[j];
+        } else {
+            let b = (rows.link[i] as usize) % B;
+            out.w_st[b] = persist.0[b];
+        }
+    }
+    if let Some(b) = reference.map(|r| r % B) {
+        out.w_st[b] = persist.0[b];
+    }
+    let weight = |t: T| igg3(t, rp.joint_k0, rp.k1, rp.weight_floor);
+    for _ in 0..rp.iterations {
+        link_stats(rows, hph, st_var, pe_var, &mut out)?;
+        // Refresh the down-weighted links; find the worst full-weight one.
+        let mut changed = false;
+        let mut worst: Option<(bool, usize, T)> = None;
+        let mut visit = |st: bool, id: usize, out: &mut Tests<T, L, B>| {
+            let (w, t, p) = if st {
+                (&mut out.w_st[id], out.t_st[id], persist.0[id])
+            } else {
+                (&mut out.w_pe[id], out.t_pe[id], persist.1[id])
+            };
+            let Some(t) = t else { return };
+            if *w < T::one() {
+                let nw = cap(weight(t), p);
+                changed |= nw != *w;
+                *w = nw;
+            } else if t.abs() > rp.joint_k0 && worst.is_none_or(|(_, _, tw)| t.abs() > tw.abs()) {
+                worst = Some((st, id, t));
+            }
+        };
+        for i in 0..m {
+            if i < muu {
+                visit(false, (rows.link[i] as usize) % L, &mut out);
+            } else {
+                visit(true, (rows.link[i] as usize) % B, &mut out);
+            }
+        }
+        if let Some(b) = reference.map(|r| r % B) {
+            visit(true, b, &mut out);
+        }
+        if let Some((st, id, t)) = worst {
+            if st {
+                out.w_st[id] = cap(weight(t), persist.0[id]);
+            } else {
+                out.w_pe[id] = cap(weight(t), persist.1[id]);
+            }
+            changed = true;
+        }
+        if !changed {
+            break;
+        }
+    }
+    Ok(out)
+}
+
+/// Every link's w-test statistic (module docs, [`joint_weights`]) on the
+/// innovations `rows.z` with `S = hph + R_eff`, the link itself at its
+/// nominal variance and the others at `out`'s weights, into `out.t_*`.
+fn link_stats<T: Real, const L: usize, const B: usize, const M: usize>(
+    rows: &Rows<T, M>,
+    hph: &SMatrix<T, M, M>,
+    st_var: &[T; B],
+    pe_var: &[T; L],
+    out: &mut Tests<T, L, B>,
+) -> Result<(), SkipReason> {
+    let (m, muu) = (rows.m, rows.m_uu);
+    let mut st_eff = *st_var;
+    let mut pe_eff = *pe_var;
+    for b in 0..B {
+        st_eff[b] /= out.w_st[b];
+    }
+    for j in 0..L {
+        pe_eff[j] /= out.w_pe[j];
+    }
+    let r = build_r(rows, &st_eff, &pe_eff);
+    let l = factor_s(hph, &r, m).ok_or(SkipReason::InnovationNotPositiveDefinite)?;
+    let y = solve_llt(&l, &rows.z, m);
+    let stat = |c: &[T; M], from: usize, d: T| {
+        let a = (from..m).fold(T::zero(), |s, i| s + c[i] * y[i]);
+        let q = forward_norm2(&l, c, from, m);
+        let f = T::one() + d * q;
+        let den = q * (if f > T::zero() { f } else { T::zero() });
+        a / den.sqrt()
+    };
+    // Rows first, then the reference station (a fault of it moves every
+    // single difference).
+    let mut c = [T::zero(); M];
+    for i in 0..m {
+        c[i] = T::one();
+        if i < muu {
+            let j = (rows.link[i] as usize) % L;
+            out.t_pe[j] = Some(stat(&c, i, pe_var[j] - pe_eff[j]));
+        } else {
+            let b = (rows.link[i] as usize) % B;
+            out.t_st[b] = Some(stat(&c, i, st_var[b] - st_eff[b]));
+        }
+        c[i] = T::zero();
+    }
+    if let (Some(b), true) = (rows.reference.map(|r| usize::from(r) % B), m > muu) {
+        for v in c.iter_mut().take(m).skip(muu) {
+            *v = T::one();
+        }
+        out.t_st[b] = Some(stat(&c, muu, st_var[b] - st_eff[b]));
+    }
+    Ok(())
+}
+
+/// How much less the prediction of the own position counts in the
+/// persistent-bias test than in the update: its covariance is scaled by
+/// this (std x 10), so each link is judged against the other links of the
+/// epoch rather than against a state that may have absorbed an error
+/// (a test against the prediction confirms itself: a link set aside
+/// cannot pull the state back, and then reads as biased).
+const RELATIVE_SCALE: f64 = 100.0;
+
+/// `H D P D H^T` with `D` scaling the own position by `sqrt(f)`, from
+/// `hph = H P H^T`, `pht = P H^T` and the own position block `poo`:
+/// with `A = G_o P_oo G_o^T` and `C = G_o (P H^T)_o`,
+/// `hph + (f - 1) A + (sqrt f - 1) (C + C^T - 2 A)`.
+fn hph_relative<T: Real, const N: usize, const M: usize>(
+    rows: &Rows<T, M>,
+    hph: &SMatrix<T, M, M>,
+    pht: &SMatrix<T, N, M>,
+    poo: &[[T; 3]; 3],
+    f: T,
+) -> SMatrix<T, M, M> {
+    let m = rows.m;
+    let o = 3 * rows.own;
+    let sf = f.sqrt();
+    let mut out = *hph;
+    let cij = |i: usize, j: usize| {
+        let g = rows.g[i];
+        g[0] * pht[(o, j)] + g[1] * pht[(o + 1, j)] + g[2] * pht[(o + 2, j)]
+    };
+    for j in 0..m {
+        for i in 0..m {
+            let gi = rows.g[i];
+            let gj = rows.g[j];
+            let mut a = T::zero();
+            for (x, row) in poo.iter().enumerate() {
+                for (y, v) in row.iter().enumerate() {
+                    a += gi[x] * *v * gj[y];
+                }
+            }
+            out[(i, j)] = hph[(i, j)]
+                + (f - T::one()) * a
+                + (sf - T::one()) * (cij(i, j) + cij(j, i) - a - a);
+        }
+    }
+    out
+}
+
+/// `S^-1 v` from the lower Cholesky factor `l` of `S` (leading `m` rows).
+fn solve_llt<T: Real, const M: usize>(l: &SMatrix<T, M, M>, v: &[T; M], m: usize) -> [T; M] {
+    let mut y = *v;
+    for i in 0..m {
+        let mut s = y[i];
+        for k in 0..i {
+            s -= l[(i, k)] * y[k];
+        }
+        y[i] = s / l[(i, i)];
+    }
+    for i in (0..m).rev() {
+        let mut s = y[i];
+        for k in (i + 1)..m {
+            s -= l[(k, i)] * y[k];
+        }
+        y[i] = s / l[(i, i)];
+    }
+    y
+}
+
+/// `|L^-1 c|^2 = c^T S^-1 c` for a `c` that is zero before row `from`
+/// (the forward solve starts there).
+fn forward_norm2<T: Real, const M: usize>(
+    l: &SMatrix<T, M, M>,
+    c: &[T; M],
+    from: usize,
+    m: usize,
+) -> T {
+    let mut t = [T::zero(); M];
+    let mut q = T::zero();
+    for i in from..m {
+        let mut s = c[i];
+        for k in from..i {
+            s -= l[(i, k)] * t[k];
+        }
+        t[i] = s / l[(i, i)];
+        q += t[i] * t[i];
+    }
+    q
+}
+
 /// `P <- D P D` with `D = sqrt(f)` on UAV `own`'s position and velocity
 /// indices and 1 elsewhere (symmetric positive definite stays so).
 pub(crate) fn inflate_own<T: Real, const N: usize>(p: &mut SMatrix<T, N, N>, own: usize, f: T) {
@@ -529,6 +889,136 @@ pub(crate) fn inflate_own<T: Real, const N: usize>(p: &mut SMatrix<T, N, N>, own
             let b = if is_own(j) { sf } else { T::one() };
             if a != T::one() || b != T::one() {
                 p[(i, j)] = p[(i, j)] * a * b;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 2 U-U + 4 single-difference epoch of UAV 0 (peers 1 and 2,
+    /// stations 1..=4 against reference 0) with a fixed SPD `H P H^T`.
+    fn epoch() -> (Rows<f64, 7>, SMatrix<f64, 7, 7>) {
+        let dirs: [([f64; 3], Option<u8>); 6] = [
+            ([0.6, 0.8, 0.0], Some(1)),
+            ([-0.8, 0.6, 0.1], Some(2)),
+            ([0.3, -0.2, 0.5], None),
+            ([-0.4, 0.1, 0.2], None),
+            ([0.2, 0.6, -0.3], None),
+            ([0.5, 0.5, 0.4], None),
+        ];
+        let mut rows = Rows::<f64, 7>::for_test(0, &dirs);
+        rows.link = [1, 2, 1, 2, 3, 4, 0];
+        rows.reference = Some(0);
+        rows.z = [0.7, -1.9, 9.5, -0.4, 14.2, 1.1, 0.0];
+        // H P H^T = A A^T + 0.5 I on the six rows.
+        let mut a = SMatrix::<f64, 7, 7>::zeros();
+        for i in 0..6 {
+            for j in 0..6 {
+                a[(i, j)] = ((i * 7 + j * 3) % 5) as f64 * 0.3 - 0.4;
+            }
+        }
+        let mut hph = a * a.transpose();
+        for i in 0..6 {
+            hph[(i, i)] += 0.5;
+        }
+        for i in 0..7 {
+            hph[(i, 6)] = 0.0;
+            hph[(6, i)] = 0.0;
+        }
+        (rows, hph)
+    }
+
+    /// The w-test statistics written out densely: `S_b` formed with link b
+    /// at its nominal variance, inverted by nalgebra (no Sherman-Morrison).
+    #[test]
+    fn w_statistics_match_a_dense_reference() {
+        let (rows, hph) = epoch();
+        let st_var = [4.0, 4.0, 4.0, 4.0, 4.0, 4.0];
+        let pe_var = [2.25, 2.25, 2.25];
+        let mut out = Tests::<f64, 3, 6>::default();
+        out.w_st = [0.5, 0.02, 1.0, 0.3, 1.0, 1.0];
+        out.w_pe = [1.0, 0.25, 1.0];
+        link_stats(&rows, &hph, &st_var, &pe_var, &mut out).unwrap();
+        const MM: usize = 6;
+        let eff_st: [f64; 6] = core::array::from_fn(|b| st_var[b] / out.w_st[b]);
+        let eff_pe: [f64; 3] = core::array::from_fn(|j| pe_var[j] / out.w_pe[j]);
+        // (is a station, id, fault direction) per link: the six rows, then
+        // the reference station (every single difference).
+        let mut links = [(false, 0usize, SVector::<f64, MM>::zeros()); MM + 1];
+        for (i, l) in links.iter_mut().enumerate().take(MM) {
+            l.0 = i >= 2;
+            l.1 = rows.link[i] as usize;
+            l.2[i] = 1.0;
+        }
+        links[MM] = (true, 0, SVector::from([0.0, 0.0, 1.0, 1.0, 1.0, 1.0]));
+        let v = SVector::<f64, MM>::from_fn(|i, _| rows.z[i]);
+        for (st, id, c) in links {
+            let var = |b: usize| if st && b == id { st_var[b] } else { eff_st[b] };
+            let mut s = SMatrix::<f64, MM, MM>::from_fn(|i, j| hph[(i, j)]);
+            for i in 0..2 {
+                let j = rows.link[i] as usize;
+                s[(i, i)] += if !st && j == id { pe_var[j] } else { eff_pe[j] };
+            }
+            for i in 2..MM {
+                for j in 2..MM {
+                    s[(i, j)] += var(0);
+                }
+                s[(i, i)] += var(rows.link[i] as usize);
+            }
+            let si = s.try_inverse().unwrap();
+            let want = (c.transpose() * si * v)[0] / (c.transpose() * si * c)[0].sqrt();
+            let got = if st { out.t_st[id] } else { out.t_pe[id] }.unwrap();
+            assert!(
+                (got - want).abs() < 1e-10 * (1.0 + want.abs()),
+                "link ({st}, {id}): {got} vs {want}"
+            );
+        }
+    }
+
+    /// `hph_relative` equals `H D P D H^T` formed densely.
+    #[test]
+    fn relative_projection_matches_the_scaled_covariance() {
+        const N: usize = 18;
+        let dirs: [([f64; 3], Option<u8>); 4] = [
+            ([0.6, 0.8, 0.0], Some(1)),
+            ([-0.8, 0.6, 0.1], Some(2)),
+            ([0.3, -0.2, 0.5], None),
+            ([-0.4, 0.1, 0.2], None),
+        ];
+        let rows = Rows::<f64, 7>::for_test(0, &dirs);
+        let mut a = SMatrix::<f64, N, N>::zeros();
+        for i in 0..N {
+            for j in 0..N {
+                a[(i, j)] = ((i * 5 + j * 11) % 7) as f64 * 0.2 - 0.5;
+            }
+        }
+        let mut p = a * a.transpose();
+        for i in 0..N {
+            p[(i, i)] += 1.0;
+        }
+        let proj = Projection::new(&p, &rows);
+        let poo = own_block(&p, 0);
+        let f = 100.0;
+        let got = hph_relative(&rows, &proj.hph, &proj.pht, &poo, f);
+        let mut dp = p;
+        for i in 0..N {
+            for j in 0..N {
+                let s = |k: usize| if k < 3 { f.sqrt() } else { 1.0 };
+                dp[(i, j)] *= s(i) * s(j);
+            }
+        }
+        let want = Projection::new(&dp, &rows).hph;
+        for i in 0..4 {
+            for j in 0..4 {
+                assert!(
+                    (got[(i, j)] - want[(i, j)]).abs() < 1e-9 * (1.0 + want[(i, j)].abs()),
+                    "({i}, {j}): {} vs {}",
+                    got[(i, j)],
+                    want[(i, j)]
+                );
             }
         }
     }

@@ -352,3 +352,47 @@ fn names_and_lists() {
     assert!(bad.validate().is_err());
     let _ = (cast_uu::<f32>(&[]), cast_ub::<f32>(&[]));
 }
+
+/// UAV 0 alone (own message only) for epochs `from..to`, with `bias[b]`
+/// metres on station b's range; returns the last update's station weights.
+fn biased_run(n: &mut Node3<f64>, from: u32, to: u32, bias: [f64; 6]) -> [f64; 6] {
+    let mut w = [1.0; 6];
+    for k in from..to {
+        n.predict(k, k as f64 * 0.1).unwrap();
+        let (uu, ub) = faulted(k, bias, [0.0; 3]);
+        let rep = n.update(&uu, &ub).unwrap();
+        w = rep.robust.unwrap().station_weight;
+        let own = n.message().unwrap();
+        n.fuse(&[own]).unwrap();
+    }
+    w
+}
+
+#[test]
+fn the_persistent_test_keeps_healthy_links_and_forgets_a_removed_bias() {
+    // Noise-free and healthy for 300 epochs: no link is set aside and each
+    // link's mean statistic stays inside its winsorisation bound.
+    let mut on = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+    let k1 = Params::<f64>::default().robust.k1;
+    let w = biased_run(&mut on[0], 100, 400, [0.0; 6]);
+    assert!(w.iter().all(|&v| v == 1.0), "healthy: {w:?}");
+    let ln = *on[0].link_noise();
+    assert!(
+        ln.station_bias.iter().all(|b| b.abs() < 0.5),
+        "{:?}",
+        ln.station_bias
+    );
+    // A +15 m step on station 2 for 50 epochs feeds the means (at most k1
+    // per epoch, so none leaves [-k1, k1]); 40 epochs after it ends every
+    // link is back at full weight.
+    let mut step = [0.0; 6];
+    step[2] = 15.0;
+    let w = biased_run(&mut on[0], 400, 450, step);
+    assert!(w[2] < 0.01, "during the step: {w:?}");
+    let ln = *on[0].link_noise();
+    assert!(ln.station_bias.iter().all(|b| b.abs() <= k1), "{:?}", ln.station_bias);
+    assert!(ln.station_bias[2].abs() > 1.0, "{:?}", ln.station_bias);
+    let w = biased_run(&mut on[0], 450, 490, [0.0; 6]);
+    assert!(w.iter().all(|&v| v > 0.99), "released: {w:?}");
+    assert!(pos_err(&on[0], 489) < 0.5, "{}", pos_err(&on[0], 489));
+}
