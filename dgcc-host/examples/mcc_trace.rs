@@ -62,14 +62,7 @@ fn main() -> Result<(), String> {
     }
     let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
     let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
-    let initial: Vec<Kinematic<f64>> = start
-        .states
-        .iter()
-        .map(|k| Kinematic {
-            pos: k.pos,
-            vel: k.vel,
-        })
-        .collect();
+    let initial: Vec<Kinematic<f64>> = start.states.clone();
     let mut nodes: Vec<HostNode<f64, 3, 18, 9>> = (0..3)
         .map(|i| HostNode::new(i, algo, params, prep.site.clone(), &initial))
         .collect::<Result<_, _>>()

@@ -14,13 +14,13 @@ use dgcc_core::{Algorithm, Params, RobustParams};
 use dgcc_host::dataset::Period;
 use dgcc_host::engine::{Prepared, Start};
 use dgcc_host::montecarlo::scenario_task;
-use dgcc_host::montecarlo::{self, Grid, McOptions, Task, Variant, cells, eval_periods};
+use dgcc_host::montecarlo::{self, Grid, McOptions, Task, Candidate, cells, eval_periods};
 use dgcc_host::sim::observe::{Scenario, SimConfig, simulate_on_truth};
 use dgcc_host::sim::trajectory::{self, RoutePlan};
 use dgcc_host::{turns, verdict};
 
-fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Variant {
-    Variant {
+fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Candidate {
+    Candidate {
         name: name.into(),
         algo,
         params: Params::<f64> {
@@ -30,7 +30,7 @@ fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Variant {
     }
 }
 
-fn variants(ablation: bool) -> Vec<Variant> {
+fn variants(ablation: bool) -> Vec<Candidate> {
     let on = RobustParams::<f64>::default();
     let mut v = vec![
         variant("d-ekf", Algorithm::DEkf, on),
@@ -54,6 +54,16 @@ fn variants(ablation: bool) -> Vec<Variant> {
             "-robust_weights",
             Algorithm::DgccRobust,
             off(|r| r.robust_weights = false),
+        ));
+        v.push(variant(
+            "-joint_test",
+            Algorithm::DgccRobust,
+            off(|r| r.joint_test = false),
+        ));
+        v.push(variant(
+            "-persistent",
+            Algorithm::DgccRobust,
+            off(|r| r.persistent = false),
         ));
         v.push(variant(
             "-manoeuvre",
@@ -154,8 +164,8 @@ fn replay_task(dir: &str) -> Result<Task<'static>, dgcc_host::Error> {
 }
 
 /// The nine algorithms and the ablation variants of dgcc-robust.
-fn family_variants() -> Vec<Variant> {
-    let mut v: Vec<Variant> = Algorithm::EXTENDED
+fn family_variants() -> Vec<Candidate> {
+    let mut v: Vec<Candidate> = Algorithm::EXTENDED
         .iter()
         .map(|&a| variant(a.name(), a, RobustParams::default()))
         .collect();

@@ -11,7 +11,7 @@
 //! S-EKF is one single-UAV node per UAV (`L = 1`, U-B rows only, no fusion).
 
 use dgcc_core::{
-    Algorithm, Estimate, FuseOutcome, GroupReport, Kinematic as CoreKin, Params, Site, UbRange,
+    Algorithm, Estimate, FuseOutcome, GroupReport, Params, Site, UbRange,
     UpdateOutcome, UuRange,
 };
 
@@ -243,13 +243,6 @@ pub struct RunCounts {
     pub failed_fusions: usize,
 }
 
-fn kin(k: &Kinematic) -> CoreKin<f64> {
-    CoreKin {
-        pos: k.pos,
-        vel: k.vel,
-    }
-}
-
 /// Runs `algorithm` over `prep` from `start` with `params` (its `rate_hz`
 /// should be the dataset's) and calls `sink` for every processed epoch at
 /// or after the start and every UAV, UAVs in ascending order.
@@ -279,7 +272,7 @@ fn run_single(
     let mut nodes: Vec<SingleNode<f64>> = start
         .states
         .iter()
-        .map(|s| SingleNode::new(0, Algorithm::SEkf, *params, prep.site.clone(), &[kin(s)]))
+        .map(|s| SingleNode::new(0, Algorithm::SEkf, *params, prep.site.clone(), &[*s]))
         .collect::<Result<_, _>>()
         .map_err(EngineError::Core)?;
     let mut counts = RunCounts::default();
@@ -314,9 +307,9 @@ fn run_coop<const L: usize, const N: usize, const M: usize>(
     start: &Start,
     sink: &mut dyn FnMut(&Output),
 ) -> Result<RunCounts, EngineError> {
-    let initial: Vec<CoreKin<f64>> = start.states.iter().map(kin).collect();
+    let initial: &[Kinematic] = &start.states;
     let mut nodes: Vec<HostNode<f64, L, N, M>> = (0..L)
-        .map(|i| HostNode::new(i, algorithm, *params, prep.site.clone(), &initial))
+        .map(|i| HostNode::new(i, algorithm, *params, prep.site.clone(), initial))
         .collect::<Result<_, _>>()
         .map_err(EngineError::Core)?;
     let mut counts = RunCounts::default();
@@ -379,7 +372,7 @@ mod tests {
             run(&prep, algo, &params, &start, &mut |o| got.push(*o)).unwrap();
             assert_eq!(got.len(), 40 * 3);
             // By hand, straight from the dataset rows.
-            let init: Vec<CoreKin<f64>> = ds.init.as_ref().unwrap().iter().map(kin).collect();
+            let init: &[Kinematic] = ds.init.as_ref().unwrap();
             let site = prep.site.clone();
             let mut want = Vec::new();
             if algo == Algorithm::SEkf {

@@ -81,7 +81,7 @@ pub fn cell_means(task: &Task<'_>, acc: &Acc) -> Result<Vec<f64>, StatsError> {
 /// One `fault_cost.csv` row.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FaultCostRow {
-    /// Variant name.
+    /// Candidate name.
     pub algo: String,
     /// `None`: pooled over every UAV (`all`).
     pub uav: Option<usize>,
@@ -398,7 +398,7 @@ pub fn faults_md(families: &[FamilyTable<'_>], runs: usize, epochs: u32) -> Stri
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::montecarlo::{Grid, PeriodDef, Variant, cells};
+    use crate::montecarlo::{Grid, PeriodDef, Candidate, cells};
     use dgcc_core::Params;
 
     /// One UAV, three epochs; periods `uu-fault` (epochs 0-1) and `all`.
@@ -428,7 +428,7 @@ mod tests {
             cells,
             variants: variants
                 .iter()
-                .map(|&algo| Variant {
+                .map(|&algo| Candidate {
                     name: algo.name().into(),
                     algo,
                     params: Params::default(),

@@ -462,9 +462,11 @@ impl Acc {
     }
 }
 
-/// One variant of a task: an algorithm with its parameters, under a name.
+/// One candidate of a task (a "variant" in the reports): an algorithm with
+/// its parameters, under a name. (Not `dgcc_core::Variant`, the ablation
+/// row of the paper's §7.)
 #[derive(Clone, Debug)]
-pub struct Variant {
+pub struct Candidate {
     /// Output name (`dgcc-akf`, or e.g. `dgcc-akf@alpha=0.1` in a sweep).
     pub name: String,
     /// The algorithm.
@@ -488,7 +490,7 @@ pub struct Task<'a> {
     /// Summary cells.
     pub cells: Vec<Cell>,
     /// Variants to run on every run.
-    pub variants: Vec<Variant>,
+    pub variants: Vec<Candidate>,
     /// Builds run k (run 0 first).
     pub make: Box<MakeRun<'a>>,
 }
@@ -638,7 +640,7 @@ pub fn monte_carlo(
 /// One `summary.csv` row.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SummaryRow {
-    /// Variant name.
+    /// Candidate name.
     pub algo: String,
     /// `None`: `all`.
     pub uav: Option<usize>,
@@ -794,7 +796,7 @@ pub fn scenario_task<'a>(
     truth: &'a [crate::dataset::TruthRow],
     seed: u64,
     cfg: SimConfig,
-    variants: Vec<Variant>,
+    variants: Vec<Candidate>,
 ) -> Result<Task<'a>, crate::Error> {
     let epochs = (truth.len() / trajectory::UAVS) as u32;
     let ds0 = simulate_on_truth(&cfg, sc, truth.to_vec(), seed, 0)?;

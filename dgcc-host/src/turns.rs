@@ -120,7 +120,7 @@ pub fn turn_periods(truth: &[TruthRow], uavs: usize, from_epoch: u32) -> Vec<Per
 /// mean and 95th percentile.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TurnRow {
-    /// Variant name.
+    /// Candidate name.
     pub algo: String,
     /// [`TURN`] or [`STRAIGHT`].
     pub set: &'static str,
@@ -261,7 +261,7 @@ mod tests {
     /// 2-3; the pooled turn set is {(0,0), (1,0), (2,1), (3,1)}.
     #[test]
     fn turn_table_pools_the_per_uav_sets_by_hand() {
-        use crate::montecarlo::{Acc, Grid, PeriodDef, Task, Variant, cells};
+        use crate::montecarlo::{Acc, Grid, PeriodDef, Task, Candidate, cells};
         let grid = Grid {
             uavs: 2,
             epochs: vec![0, 1, 2, 3],
@@ -295,7 +295,7 @@ mod tests {
             grid: grid.clone(),
             periods,
             cells: cs.clone(),
-            variants: vec![Variant {
+            variants: vec![Candidate {
                 name: "a".into(),
                 algo: dgcc_core::Algorithm::DEkf,
                 params: dgcc_core::Params::default(),

@@ -237,7 +237,7 @@ mod tests {
     /// pool the best is sought among the pool and the judged only.
     #[test]
     fn cell_verdicts_judge_every_cell_but_the_turn_sets() {
-        use crate::montecarlo::{Acc, Grid, PeriodDef, SummaryRow, Task, Variant};
+        use crate::montecarlo::{Acc, Grid, PeriodDef, SummaryRow, Task, Candidate};
         let grid = Grid {
             uavs: 1,
             epochs: vec![0, 1],
@@ -256,7 +256,7 @@ mod tests {
             },
         ];
         let cells = crate::montecarlo::cells(&periods, 1);
-        let v = |n: &str| Variant {
+        let v = |n: &str| Candidate {
             name: n.into(),
             algo: dgcc_core::Algorithm::DEkf,
             params: dgcc_core::Params::default(),

@@ -38,7 +38,7 @@ use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::engine::{Prepared, Start};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
-    self, Grid, McOptions, SummaryRow, Task, Variant, cells, eval_periods, scenario_task,
+    self, Grid, McOptions, SummaryRow, Task, Candidate, cells, eval_periods, scenario_task,
 };
 use crate::report::{self, sweep_md, timing_md};
 use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_with};
@@ -221,10 +221,10 @@ pub fn parse_algos(s: &str) -> Result<Vec<Algorithm>, Error> {
     Ok(out)
 }
 
-pub(super) fn variants_of(algos: &[Algorithm], params: Params<f64>) -> Vec<Variant> {
+pub(super) fn variants_of(algos: &[Algorithm], params: Params<f64>) -> Vec<Candidate> {
     algos
         .iter()
-        .map(|&algo| Variant {
+        .map(|&algo| Candidate {
             name: algo.name().into(),
             algo,
             params,

@@ -75,7 +75,7 @@ pub(super) fn dataset_twin_task<'a>(
     ds: &'a Dataset,
     faulted: &Task<'_>,
     seed: u64,
-    variants: Vec<Variant>,
+    variants: Vec<Candidate>,
 ) -> Result<Task<'a>, Error> {
     let bad = |why: String| Error::Invalid(format!("--{what} {}: {why}", path.display()));
     if ds.truth.is_none() {
@@ -175,9 +175,9 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     let start = Start::from_dataset(&ds, &prep)?;
     make_dir(&a.out)?;
     println!("dgcc: {}: {}", ds.meta.name, start.describe());
-    let variants: Vec<Variant> = algos
+    let variants: Vec<Candidate> = algos
         .iter()
-        .map(|&algo| Variant {
+        .map(|&algo| Candidate {
             name: algo.name().into(),
             algo,
             params,

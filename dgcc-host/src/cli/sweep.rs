@@ -57,7 +57,7 @@ pub(super) fn set_param(p: &mut Params<f64>, name: &str, v: f64) -> Result<(), E
 }
 
 /// The sweep's variants: (parameter, value, variant).
-pub fn sweep_variants() -> Vec<(&'static str, f64, Variant)> {
+pub fn sweep_variants() -> Vec<(&'static str, f64, Candidate)> {
     let mut out = Vec::new();
     for name in SWEEP_PARAMS {
         let values: &[f64] = if name == "sigma_qp" {
@@ -74,7 +74,7 @@ pub fn sweep_variants() -> Vec<(&'static str, f64, Variant)> {
             out.push((
                 name,
                 v,
-                Variant {
+                Candidate {
                     name: format!("dgcc-akf@{name}={v}"),
                     algo: Algorithm::DgccAkf,
                     params: p,

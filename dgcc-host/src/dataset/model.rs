@@ -271,14 +271,9 @@ pub struct UuRow {
     pub range_m: f64,
 }
 
-/// Position and velocity of one UAV.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Kinematic {
-    /// East, north, up in metres.
-    pub pos: [f64; 3],
-    /// East, north, up velocity in m/s.
-    pub vel: [f64; 3],
-}
+/// Position and velocity of one UAV (ENU, m and m/s): the core's type in
+/// `f64`, so a dataset's states go to the filters without conversion.
+pub type Kinematic = dgcc_core::Kinematic<f64>;
 
 /// A `truth.csv` row.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -45,13 +45,6 @@ impl Plan {
                 (fix.states, fix.epoch)
             }
         };
-        let start = start
-            .iter()
-            .map(|k| Kinematic {
-                pos: k.pos,
-                vel: k.vel,
-            })
-            .collect();
         let ids: Vec<usize> = ds.site.stations.iter().map(|s| s.id).collect();
         let index = |id: usize| ids.binary_search(&id).ok();
         let reference = index(ds.site.reference)
