@@ -390,7 +390,11 @@ fn the_persistent_test_keeps_healthy_links_and_forgets_a_removed_bias() {
     let w = biased_run(&mut on[0], 400, 450, step);
     assert!(w[2] < 0.01, "during the step: {w:?}");
     let ln = *on[0].link_noise();
-    assert!(ln.station_bias.iter().all(|b| b.abs() <= k1), "{:?}", ln.station_bias);
+    assert!(
+        ln.station_bias.iter().all(|b| b.abs() <= k1),
+        "{:?}",
+        ln.station_bias
+    );
     assert!(ln.station_bias[2].abs() > 1.0, "{:?}", ln.station_bias);
     let w = biased_run(&mut on[0], 450, 490, [0.0; 6]);
     assert!(w.iter().all(|&v| v > 0.99), "released: {w:?}");

@@ -14,7 +14,7 @@ use dgcc_core::{Algorithm, Params, RobustParams};
 use dgcc_host::dataset::Period;
 use dgcc_host::engine::{Prepared, Start};
 use dgcc_host::montecarlo::scenario_task;
-use dgcc_host::montecarlo::{self, Grid, McOptions, Task, Candidate, cells, eval_periods};
+use dgcc_host::montecarlo::{self, Candidate, Grid, McOptions, Task, cells, eval_periods};
 use dgcc_host::sim::observe::{Scenario, SimConfig, simulate_on_truth};
 use dgcc_host::sim::trajectory::{self, RoutePlan};
 use dgcc_host::{turns, verdict};

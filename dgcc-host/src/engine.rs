@@ -11,8 +11,7 @@
 //! S-EKF is one single-UAV node per UAV (`L = 1`, U-B rows only, no fusion).
 
 use dgcc_core::{
-    Algorithm, Estimate, FuseOutcome, GroupReport, Params, Site, UbRange,
-    UpdateOutcome, UuRange,
+    Algorithm, Estimate, FuseOutcome, GroupReport, Params, Site, UbRange, UpdateOutcome, UuRange,
 };
 
 use crate::dataset::{Dataset, InitError, Kinematic, UuRow, least_squares_init};

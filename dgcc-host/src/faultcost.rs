@@ -398,7 +398,7 @@ pub fn faults_md(families: &[FamilyTable<'_>], runs: usize, epochs: u32) -> Stri
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::montecarlo::{Grid, PeriodDef, Candidate, cells};
+    use crate::montecarlo::{Candidate, Grid, PeriodDef, cells};
     use dgcc_core::Params;
 
     /// One UAV, three epochs; periods `uu-fault` (epochs 0-1) and `all`.

@@ -261,7 +261,7 @@ mod tests {
     /// 2-3; the pooled turn set is {(0,0), (1,0), (2,1), (3,1)}.
     #[test]
     fn turn_table_pools_the_per_uav_sets_by_hand() {
-        use crate::montecarlo::{Acc, Grid, PeriodDef, Task, Candidate, cells};
+        use crate::montecarlo::{Acc, Candidate, Grid, PeriodDef, Task, cells};
         let grid = Grid {
             uavs: 2,
             epochs: vec![0, 1, 2, 3],

@@ -237,7 +237,7 @@ mod tests {
     /// pool the best is sought among the pool and the judged only.
     #[test]
     fn cell_verdicts_judge_every_cell_but_the_turn_sets() {
-        use crate::montecarlo::{Acc, Grid, PeriodDef, SummaryRow, Task, Candidate};
+        use crate::montecarlo::{Acc, Candidate, Grid, PeriodDef, SummaryRow, Task};
         let grid = Grid {
             uavs: 1,
             epochs: vec![0, 1],

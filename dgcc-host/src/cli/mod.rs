@@ -38,7 +38,7 @@ use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::engine::{Prepared, Start};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
-    self, Grid, McOptions, SummaryRow, Task, Candidate, cells, eval_periods, scenario_task,
+    self, Candidate, Grid, McOptions, SummaryRow, Task, cells, eval_periods, scenario_task,
 };
 use crate::report::{self, sweep_md, timing_md};
 use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_with};
