@@ -13,27 +13,36 @@ pub const STATIONS: usize = 8;
 /// Largest swarm the host instantiates.
 pub const MAX_UAVS: usize = 8;
 
-/// Calls `f::<L, N, M>(args..)` for the runtime UAV count `uavs`
-/// (`N = 6 L`, `M = L + STATIONS - 2`), or evaluates `otherwise` when `uavs`
-/// is 0 or above [`MAX_UAVS`]. `f` must be generic as
-/// `fn f<const L: usize, const N: usize, const M: usize>(..)` and use
-/// [`STATIONS`] for `B`.
+/// Calls `f::<L, N, M>(args..)` for the runtime UAV count `uavs`, or
+/// `f::<T, L, N, M>(args..)` when a scalar type `T` is given, with
+/// `N = 6 L` and `M = L + STATIONS - 2` derived from `L` (and [`STATIONS`])
+/// in the macro, for `L` in `1..=MAX_UAVS`; evaluates `otherwise` when
+/// `uavs` is 0 or above [`MAX_UAVS`]. `f` must be generic as
+/// `fn f<const L: usize, const N: usize, const M: usize>(..)` (with a
+/// leading scalar type parameter in the second form) and use [`STATIONS`]
+/// for `B`.
 ///
 /// ```ignore
 /// dgcc_host::dispatch_uavs!(ds.meta.uavs, run_all(&ds, &cfg); else Err(Error::TooManyUavs))
+/// dgcc_host::dispatch_uavs!(ds.meta.uavs, f32, run_all(&ds, &cfg); else Err(Error::TooManyUavs))
 /// ```
 #[macro_export]
 macro_rules! dispatch_uavs {
+    ($uavs:expr, $t:ty, $f:ident ( $($arg:expr),* $(,)? ); else $otherwise:expr) => {
+        $crate::dispatch_uavs!(@typed $uavs, $t, $f, ($($arg),*), $otherwise; 1 2 3 4 5 6 7 8)
+    };
     ($uavs:expr, $f:ident ( $($arg:expr),* $(,)? ); else $otherwise:expr) => {
+        $crate::dispatch_uavs!(@sizes $uavs, $f, ($($arg),*), $otherwise; 1 2 3 4 5 6 7 8)
+    };
+    (@typed $uavs:expr, $t:ty, $f:ident, $args:tt, $otherwise:expr; $($l:literal)*) => {
         match $uavs {
-            1 => $f::<1, 6, 7>($($arg),*),
-            2 => $f::<2, 12, 8>($($arg),*),
-            3 => $f::<3, 18, 9>($($arg),*),
-            4 => $f::<4, 24, 10>($($arg),*),
-            5 => $f::<5, 30, 11>($($arg),*),
-            6 => $f::<6, 36, 12>($($arg),*),
-            7 => $f::<7, 42, 13>($($arg),*),
-            8 => $f::<8, 48, 14>($($arg),*),
+            $($l => $f::<$t, $l, { 6 * $l }, { $l + $crate::dispatch::STATIONS - 2 }> $args,)*
+            _ => $otherwise,
+        }
+    };
+    (@sizes $uavs:expr, $f:ident, $args:tt, $otherwise:expr; $($l:literal)*) => {
+        match $uavs {
+            $($l => $f::<$l, { 6 * $l }, { $l + $crate::dispatch::STATIONS - 2 }> $args,)*
             _ => $otherwise,
         }
     };
@@ -73,5 +82,20 @@ mod tests {
         }
         assert_eq!(dispatch_uavs!(0usize, sizes(); else None), None);
         assert_eq!(dispatch_uavs!(9usize, sizes(); else None), None);
+        // The list of arms covers exactly 1..=MAX_UAVS.
+        assert_eq!(
+            dispatch_uavs!(MAX_UAVS, sizes(); else None).map(|s| s.0),
+            Some(MAX_UAVS)
+        );
+    }
+
+    fn width<T, const L: usize, const N: usize, const M: usize>() -> (usize, usize) {
+        (core::mem::size_of::<T>(), N)
+    }
+
+    #[test]
+    fn the_scalar_type_is_carried() {
+        assert_eq!(dispatch_uavs!(3usize, f32, width(); else (0, 0)), (4, 18));
+        assert_eq!(dispatch_uavs!(2usize, f64, width(); else (0, 0)), (8, 12));
     }
 }

@@ -244,7 +244,7 @@ pub fn run_swarm<T: WireScalar + Send>(
     check(ds, cfg)?;
     let plan = Plan::new(ds)?;
     let uavs = plan.uavs;
-    dispatch_uavs!(uavs, framed_dispatch(&plan, cfg, T::BYTES); else Err(SwarmError::TooManyUavs(uavs)))
+    dispatch_uavs!(uavs, T, framed(&plan, cfg); else Err(SwarmError::TooManyUavs(uavs)))
 }
 
 /// The reference path: the nodes of [`run_swarm`] in one thread, messages
@@ -257,7 +257,7 @@ pub fn run_in_memory<T: WireScalar + Send>(
     check(ds, cfg)?;
     let plan = Plan::new(ds)?;
     let uavs = plan.uavs;
-    dispatch_uavs!(uavs, memory_dispatch(&plan, cfg, T::BYTES); else Err(SwarmError::TooManyUavs(uavs)))
+    dispatch_uavs!(uavs, T, memory(&plan, cfg); else Err(SwarmError::TooManyUavs(uavs)))
 }
 
 fn check(ds: &Dataset, cfg: &SwarmConfig) -> Result<(), SwarmError> {
@@ -274,30 +274,6 @@ fn check(ds: &Dataset, cfg: &SwarmConfig) -> Result<(), SwarmError> {
         return Err(SwarmError::Config("a wrong key needs a swarm key".into()));
     }
     Ok(())
-}
-
-fn framed_dispatch<const L: usize, const N: usize, const M: usize>(
-    plan: &Plan,
-    cfg: &SwarmConfig,
-    bytes: usize,
-) -> Result<SwarmOutput, SwarmError> {
-    if bytes == 4 {
-        framed::<f32, L, N, M>(plan, cfg)
-    } else {
-        framed::<f64, L, N, M>(plan, cfg)
-    }
-}
-
-fn memory_dispatch<const L: usize, const N: usize, const M: usize>(
-    plan: &Plan,
-    cfg: &SwarmConfig,
-    bytes: usize,
-) -> Result<SwarmOutput, SwarmError> {
-    if bytes == 4 {
-        memory::<f32, L, N, M>(plan, cfg)
-    } else {
-        memory::<f64, L, N, M>(plan, cfg)
-    }
 }
 
 /// A node's rows in its own scalar type.
