@@ -396,7 +396,7 @@ mod tests {
                 }
             } else {
                 let mut nodes: Vec<N3> = (0..3)
-                    .map(|i| Node::new(i, algo, params, site.clone(), &init).unwrap())
+                    .map(|i| Node::new(i, algo, params, site.clone(), init).unwrap())
                     .collect();
                 for k in 0..40u32 {
                     let mut msgs = Vec::new();
