@@ -938,9 +938,11 @@ mod tests {
         let (rows, hph) = epoch();
         let st_var = [4.0, 4.0, 4.0, 4.0, 4.0, 4.0];
         let pe_var = [2.25, 2.25, 2.25];
-        let mut out = Tests::<f64, 3, 6>::default();
-        out.w_st = [0.5, 0.02, 1.0, 0.3, 1.0, 1.0];
-        out.w_pe = [1.0, 0.25, 1.0];
+        let mut out = Tests::<f64, 3, 6> {
+            w_st: [0.5, 0.02, 1.0, 0.3, 1.0, 1.0],
+            w_pe: [1.0, 0.25, 1.0],
+            ..Default::default()
+        };
         link_stats(&rows, &hph, &st_var, &pe_var, &mut out).unwrap();
         const MM: usize = 6;
         let eff_st: [f64; 6] = core::array::from_fn(|b| st_var[b] / out.w_st[b]);
