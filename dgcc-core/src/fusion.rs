@@ -6,8 +6,8 @@
 //! inversion per neighbour.
 
 use crate::kernels::{
-    axpy, cholesky, cholesky_into, cholesky_solve, col_of, inverse_from_cholesky, invert_cholesky,
-    symmetrize,
+    axpy, cholesky, cholesky_into, cholesky_solve, col_of, inverse_factor_cholesky,
+    inverse_from_cholesky, invert_cholesky, symmetrize,
 };
 use crate::real::Real;
 use nalgebra::{SMatrix, SVector};
@@ -342,11 +342,21 @@ pub(crate) fn containment_scale<T: Real, const N: usize>(
     msg: &Message<T, N>,
     chi2: T,
 ) -> Option<(T, T)> {
-    let mut p_msg = SMatrix::<T, N, N>::zeros();
-    if !cholesky_into(&msg.info, &mut p_msg) {
+    // Only the 6 x 6 UAV blocks of P_msg = Y^-1 are needed: from
+    // V = L^-T (Y = L L^T), P_msg[i, j] = sum_{k >= max(i, j)} V[i, k] V[j, k],
+    // which is half the work of the whole inverse.
+    let mut v = SMatrix::<T, N, N>::zeros();
+    if !cholesky_into(&msg.info, &mut v) {
         return None;
     }
-    invert_cholesky(&mut p_msg);
+    inverse_factor_cholesky(&mut v);
+    let p_msg = |i: usize, j: usize| {
+        let mut acc = T::zero();
+        for k in i.max(j)..N {
+            acc += v[(i, k)] * v[(j, k)];
+        }
+        acc
+    };
     let h = N / 2;
     let mut worst = T::zero();
     for u in 0..h / 3 {
@@ -355,8 +365,10 @@ pub(crate) fn containment_scale<T: Real, const N: usize>(
         let mut d = SVector::<T, 6>::zeros();
         for a in 0..6 {
             d[a] = msg.x[idx(a)] - x_own[idx(a)];
-            for b in 0..6 {
-                c[(a, b)] = p_own[(idx(a), idx(b))] + p_msg[(idx(a), idx(b))];
+            for b in 0..=a {
+                let e = p_own[(idx(a), idx(b))] + p_msg(idx(a), idx(b));
+                c[(a, b)] = e;
+                c[(b, a)] = e;
             }
         }
         symmetrize(&mut c);

@@ -474,6 +474,22 @@ pub(crate) fn invert_cholesky<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>)
 /// first moved into the upper triangle as `U` (column `j` of `U` is then read
 /// before `V[:, j]` replaces it).
 fn inverse_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) {
+    inverse_factor_impl::<T, N>(src, s);
+    let s = &mut s[..N * N];
+    for j in 0..N {
+        let mut r0 = 0;
+        while r0 <= j {
+            let acc = chunk_sum(s, N, [T::zero(); CHUNK], r0, j..N, |k| s[k * N + j]);
+            s[j * N + r0..j * N + r0 + CHUNK].copy_from_slice(&acc);
+            r0 += CHUNK;
+        }
+    }
+    mirror_slice::<T, N>(s);
+}
+
+/// The first half of [`inverse_impl`]: `V = L^-T` into the upper triangle
+/// of `s`, its strict lower triangle zeroed (`A^-1 = V V^T`).
+fn inverse_factor_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) {
     const {
         assert!(
             N.is_multiple_of(CHUNK) && N > 0,
@@ -526,15 +542,14 @@ fn inverse_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) {
             }
         }
     }
-    for j in 0..N {
-        let mut r0 = 0;
-        while r0 <= j {
-            let acc = chunk_sum(s, N, [T::zero(); CHUNK], r0, j..N, |k| s[k * N + j]);
-            s[j * N + r0..j * N + r0 + CHUNK].copy_from_slice(&acc);
-            r0 += CHUNK;
-        }
-    }
-    mirror_slice::<T, N>(s);
+}
+
+/// `V = L^-T` in place from the factor `L` of [`cholesky`] (its lower
+/// triangle): `a` becomes upper triangular with `A^-1 = V V^T`, so any entry
+/// `A^-1[i, j] = sum_{k >= max(i, j)} V[i, k] V[j, k]` costs one short dot
+/// product; half of [`invert_cholesky`] when only a few entries are needed.
+pub(crate) fn inverse_factor_cholesky<T: Real, const N: usize>(a: &mut SMatrix<T, N, N>) {
+    inverse_factor_impl::<T, N>(None, a.as_mut_slice());
 }
 
 /// `out = L L^T` from the factor of [`cholesky`] (its lower triangle; the
@@ -706,6 +721,38 @@ mod tests {
             let c32 = 10f64.powf(log_cond / 2.0);
             check::<f32, 6>(&spd::<6>(&seed, c32), c32, f32::EPSILON as f64);
             check::<f32, 18>(&spd::<18>(&seed, c32), c32, f32::EPSILON as f64);
+        }
+
+        /// `V = L^-T` of [`inverse_factor_cholesky`]: upper triangular and
+        /// `V V^T` is the inverse (to rounding of the full inverse).
+        #[test]
+        fn inverse_factor_gives_the_inverse(
+            seed in proptest::collection::vec(-1.0f64..1.0, 37),
+            log_cond in 0.0f64..6.0,
+        ) {
+            const N: usize = 18;
+            let a = spd::<N>(&seed, 10f64.powf(log_cond));
+            let mut l = a;
+            prop_assert!(cholesky(&mut l));
+            let mut v = l;
+            inverse_factor_cholesky(&mut v);
+            let mut full = l;
+            invert_cholesky(&mut full);
+            let want = a.try_inverse().unwrap();
+            for j in 0..N {
+                for i in 0..N {
+                    if i > j {
+                        prop_assert_eq!(v[(i, j)], 0.0);
+                    }
+                    let mut e = 0.0;
+                    for k in i.max(j)..N {
+                        e += v[(i, k)] * v[(j, k)];
+                    }
+                    let tol = 1e-9 * want.norm();
+                    prop_assert!((e - want[(i, j)]).abs() <= tol, "({}, {}): {} vs {}", i, j, e, want[(i, j)]);
+                    prop_assert!((e - full[(i, j)]).abs() <= tol);
+                }
+            }
         }
 
         /// H products, the leading-block factor of the innovation
