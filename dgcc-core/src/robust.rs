@@ -56,11 +56,11 @@ pub struct LinkNoise<T, const L: usize, const B: usize> {
     pub peer_var: [T; L],
     /// The peer link has fed the estimate at least once.
     pub peer_seen: [bool; L],
-    /// `joint_test`: per station, the exponentially weighted mean of its
+    /// `persistent`: per station, the exponentially weighted mean of its
     /// w-test statistic (each epoch's value winsorised at `k1`), the
     /// evidence of a persistent bias (dimensionless).
     pub station_bias: [T; B],
-    /// `joint_test`: the same per U-U peer.
+    /// `persistent`: the same per U-U peer.
     pub peer_bias: [T; L],
 }
 
