@@ -115,6 +115,32 @@ pub(crate) fn cholesky_m<T: Real, const M: usize>(a: &mut SMatrix<T, M, M>, m: u
     true
 }
 
+/// Solves `S x = v` on the leading `m x m` block with the factor `l` of
+/// [`cholesky_m`] (forward, then back substitution); entries of `v` from
+/// `m` on are returned unchanged.
+pub(crate) fn cholesky_solve_m<T: Real, const M: usize>(
+    l: &SMatrix<T, M, M>,
+    v: &[T; M],
+    m: usize,
+) -> [T; M] {
+    let mut y = *v;
+    for i in 0..m {
+        let mut s = y[i];
+        for k in 0..i {
+            s -= l[(i, k)] * y[k];
+        }
+        y[i] = s / l[(i, i)];
+    }
+    for i in (0..m).rev() {
+        let mut s = y[i];
+        for k in (i + 1)..m {
+            s -= l[(k, i)] * y[k];
+        }
+        y[i] = s / l[(i, i)];
+    }
+    y
+}
+
 /// The Kalman gain `K = P H^T S^-1` from `P H^T` and a Cholesky factor
 /// `L` of `S` ([`cholesky_m`]): `K L L^T = P H^T` solved as `Y L^T = P H^T`
 /// then `K L = Y`, column by column.

@@ -37,7 +37,7 @@
 //! and one Kalman step.
 
 use crate::config::Params;
-use crate::kernels::{gain, joseph};
+use crate::kernels::{cholesky_solve_m, gain, joseph};
 use crate::observation::{Rows, position};
 use crate::real::Real;
 use crate::site::Site;
@@ -385,18 +385,13 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
             let mut sd = (rp.bias_alpha / (T::lit(2.0) - rp.bias_alpha)).sqrt();
             let mut buf = [T::zero(); BUF];
             let mut n = 0;
-            for i in 0..m {
-                if n < BUF {
-                    buf[n] = if i < muu {
-                        links.peer_bias[(rows.link[i] as usize) % L].abs()
-                    } else {
-                        links.station_bias[(rows.link[i] as usize) % B].abs()
-                    };
-                    n += 1;
+            for (st, id) in links_of::<T, L, B, M>(rows).take(BUF) {
+                buf[n] = if st {
+                    links.station_bias[id]
+                } else {
+                    links.peer_bias[id]
                 }
-            }
-            if let (Some(r), true, true) = (rows.reference, m > muu, n < BUF) {
-                buf[n] = links.station_bias[(r as usize) % B].abs();
+                .abs();
                 n += 1;
             }
             let spread = median(&mut buf[..n]) / T::lit(0.6745);
@@ -676,22 +671,15 @@ fn joint_weights<T: Real, const L: usize, const B: usize, const M: usize>(
     rp: &crate::config::RobustParams<T>,
     persist: (&[T; B], &[T; L]),
 ) -> Result<Tests<T, L, B>, SkipReason> {
-    let (m, muu) = (rows.m, rows.m_uu);
-    let reference = rows.reference.map(usize::from).filter(|_| m > muu);
     let mut out = Tests::<T, L, B>::default();
     let cap = |w: T, p: T| if p < w { p } else { w };
     // Start from the persistent-bias weights of the links present.
-    for i in 0..m {
-        if i < muu {
-            let j = (rows.link[i] as usize) % L;
-            out.w_pe[j] = persist.1[j];
+    for (st, id) in links_of::<T, L, B, M>(rows) {
+        if st {
+            out.w_st[id] = persist.0[id];
         } else {
-            let b = (rows.link[i] as usize) % B;
-            out.w_st[b] = persist.0[b];
+            out.w_pe[id] = persist.1[id];
         }
-    }
-    if let Some(b) = reference.map(|r| r % B) {
-        out.w_st[b] = persist.0[b];
     }
     let weight = |t: T| igg3(t, rp.joint_k0, rp.k1, rp.weight_floor);
     for _ in 0..rp.iterations {
@@ -714,15 +702,8 @@ fn joint_weights<T: Real, const L: usize, const B: usize, const M: usize>(
                 worst = Some((st, id, t));
             }
         };
-        for i in 0..m {
-            if i < muu {
-                visit(false, (rows.link[i] as usize) % L, &mut out);
-            } else {
-                visit(true, (rows.link[i] as usize) % B, &mut out);
-            }
-        }
-        if let Some(b) = reference.map(|r| r % B) {
-            visit(true, b, &mut out);
+        for (st, id) in links_of::<T, L, B, M>(rows) {
+            visit(st, id, &mut out);
         }
         if let Some((st, id, t)) = worst {
             if st {
@@ -737,6 +718,26 @@ fn joint_weights<T: Real, const L: usize, const B: usize, const M: usize>(
         }
     }
     Ok(out)
+}
+
+/// The links of an epoch as (is a station, id): one per row (U-U peers,
+/// then the single-difference stations), then the reference station when
+/// there are single differences.
+fn links_of<T: Real, const L: usize, const B: usize, const M: usize>(
+    rows: &Rows<T, M>,
+) -> impl Iterator<Item = (bool, usize)> + '_ {
+    let (m, muu) = (rows.m, rows.m_uu);
+    let reference = rows.reference.filter(|_| m > muu);
+    (0..m)
+        .map(move |i| {
+            let id = rows.link[i] as usize;
+            if i < muu {
+                (false, id % L)
+            } else {
+                (true, id % B)
+            }
+        })
+        .chain(reference.map(|r| (true, r as usize % B)))
 }
 
 /// Every link's w-test statistic (module docs, [`joint_weights`]) on the
@@ -760,7 +761,7 @@ fn link_stats<T: Real, const L: usize, const B: usize, const M: usize>(
     }
     let r = build_r(rows, &st_eff, &pe_eff);
     let l = factor_s(hph, &r, m).ok_or(SkipReason::InnovationNotPositiveDefinite)?;
-    let y = solve_llt(&l, &rows.z, m);
+    let y = cholesky_solve_m(&l, &rows.z, m);
     let stat = |c: &[T; M], from: usize, d: T| {
         let a = (from..m).fold(T::zero(), |s, i| s + c[i] * y[i]);
         let q = forward_norm2(&l, c, from, m);
@@ -834,26 +835,6 @@ fn hph_relative<T: Real, const N: usize, const M: usize>(
         }
     }
     out
-}
-
-/// `S^-1 v` from the lower Cholesky factor `l` of `S` (leading `m` rows).
-fn solve_llt<T: Real, const M: usize>(l: &SMatrix<T, M, M>, v: &[T; M], m: usize) -> [T; M] {
-    let mut y = *v;
-    for i in 0..m {
-        let mut s = y[i];
-        for k in 0..i {
-            s -= l[(i, k)] * y[k];
-        }
-        y[i] = s / l[(i, i)];
-    }
-    for i in (0..m).rev() {
-        let mut s = y[i];
-        for k in (i + 1)..m {
-            s -= l[(k, i)] * y[k];
-        }
-        y[i] = s / l[(i, i)];
-    }
-    y
 }
 
 /// `|L^-1 c|^2 = c^T S^-1 c` for a `c` that is zero before row `from`

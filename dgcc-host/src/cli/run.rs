@@ -2,6 +2,7 @@
 //! fault-free twin and the clairvoyant twin.
 
 use super::*;
+use crate::montecarlo::MakeRun;
 
 /// `dgcc run`.
 #[derive(Debug, Args)]
@@ -57,6 +58,20 @@ pub(super) fn replay_evaluation_periods(periods: &[Period]) -> Vec<Period> {
             _ => p.clone(),
         })
         .collect()
+}
+
+/// The runs of a replay Monte Carlo (spec §9): run 0 is `ds` as recorded
+/// (`prep`, `start`), run k >= 1 has every U-U row redrawn from the truth
+/// with `seed`.
+fn replay_runs<'a>(ds: &'a Dataset, seed: u64, prep: Prepared, start: Start) -> Box<MakeRun<'a>> {
+    Box::new(move |k| {
+        if k == 0 {
+            Ok((prep.clone(), start.clone()))
+        } else {
+            let uu = redraw_all(ds, seed, k)?;
+            Ok((Prepared::new(ds, Some(&uu))?, start.clone()))
+        }
+    })
 }
 
 /// Largest truth difference accepted between a dataset and its twin, m
@@ -128,15 +143,7 @@ pub(super) fn dataset_twin_task<'a>(
         periods: faulted.periods.clone(),
         cells: faulted.cells.clone(),
         variants,
-        make: Box::new(move |k| {
-            if k == 0 {
-                Ok((prep.clone(), start.clone()))
-            } else {
-                let uu = redraw_all(ds, seed, k)?;
-                let p = Prepared::new(ds, Some(&uu))?;
-                Ok((p, start.clone()))
-            }
-        }),
+        make: replay_runs(ds, seed, prep, start),
     })
 }
 
@@ -175,14 +182,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     let start = Start::from_dataset(&ds, &prep)?;
     make_dir(&a.out)?;
     println!("dgcc: {}: {}", ds.meta.name, start.describe());
-    let variants: Vec<Candidate> = algos
-        .iter()
-        .map(|&algo| Candidate {
-            name: algo.name().into(),
-            algo,
-            params,
-        })
-        .collect();
+    let variants = variants_of(&algos, params);
     let est_path = a.out.join("estimates.csv");
     let file = fs::File::create(&est_path).map_err(|e| Error::io(&est_path, e))?;
     let mut est = std::io::BufWriter::new(file);
@@ -201,24 +201,13 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     };
     let periods = eval_periods(&replay_evaluation_periods(&ds.meta.periods), &grid);
     let cells = cells(&periods, grid.uavs);
-    let (prep0, start0) = (prep.clone(), start.clone());
-    let seed = a.seed;
-    let dsr = &ds;
     let task = Task {
         name: ds.meta.name.clone(),
         grid,
         periods,
         cells,
         variants,
-        make: Box::new(move |k| {
-            if k == 0 {
-                Ok((prep0.clone(), start0.clone()))
-            } else {
-                let uu = redraw_all(dsr, seed, k)?;
-                let p = Prepared::new(dsr, Some(&uu))?;
-                Ok((p, start0.clone()))
-            }
-        }),
+        make: replay_runs(&ds, a.seed, prep, start),
     };
     let opts = McOptions {
         runs: a.mc,
