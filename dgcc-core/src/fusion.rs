@@ -6,8 +6,8 @@
 //! inversion per neighbour.
 
 use crate::kernels::{
-    axpy, cholesky, cholesky_into, cholesky_solve, col_of, inverse_factor_cholesky,
-    inverse_from_cholesky, invert_cholesky, symmetrize,
+    axpy, cholesky, cholesky_into, cholesky_solve, col_of, inverse_block_from_factor,
+    inverse_factor_cholesky, inverse_from_cholesky, invert_cholesky, symmetrize,
 };
 use crate::real::Real;
 use nalgebra::{SMatrix, SVector};
@@ -133,6 +133,21 @@ impl<T: Real, const N: usize> Message<T, N> {
     /// Checks a message's content (not its sender or epoch): finite values,
     /// positive trace, positive definite information matrix.
     pub fn check_content(&self) -> Result<(), Rejection> {
+        self.check_values()?;
+        // Symmetric by construction on the sender; a received matrix is
+        // judged on its upper triangle, as the factorisation reads it.
+        let mut l = SMatrix::<T, N, N>::zeros();
+        if !cholesky_into(&self.info, &mut l) {
+            return Err(Rejection::NotPositiveDefinite);
+        }
+        Ok(())
+    }
+
+    /// The part of [`Message::check_content`] before the factorisation:
+    /// finite values and a positive trace. Fusion that factorises every
+    /// information matrix anyway (dgcc-robust's containment test) runs
+    /// this and lets its own factorisation be the positive-definiteness test.
+    pub(crate) fn check_values(&self) -> Result<(), Rejection> {
         if !(crate::kernels::all_finite(self.x.as_slice())
             && crate::kernels::all_finite(self.info.as_slice())
             && self.trace_p.finite())
@@ -140,12 +155,6 @@ impl<T: Real, const N: usize> Message<T, N> {
             return Err(Rejection::NonFinite);
         }
         if self.trace_p <= T::zero() {
-            return Err(Rejection::NotPositiveDefinite);
-        }
-        // Symmetric by construction on the sender; a received matrix is
-        // judged on its upper triangle, as the factorisation reads it.
-        let mut l = SMatrix::<T, N, N>::zeros();
-        if !cholesky_into(&self.info, &mut l) {
             return Err(Rejection::NotPositiveDefinite);
         }
         Ok(())
@@ -232,6 +241,16 @@ impl<T: Real, const N: usize> Incoming<T, N> for Checked<T, N> {
     }
     fn content_checked(&self) -> bool {
         true
+    }
+}
+
+/// A reference to a message whose content fusion checks.
+impl<T: Real, const N: usize> Incoming<T, N> for &Message<T, N> {
+    fn incoming(&self) -> &Message<T, N> {
+        self
+    }
+    fn content_checked(&self) -> bool {
+        false
     }
 }
 
@@ -333,57 +352,65 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
 /// (spec §11 \[design\]): for every UAV block u (its 3 positions and 3
 /// velocities) `d2_u = dx_u^T (P_own,u + P_msg,u)^-1 dx_u` with
 /// `dx = x_msg - x_own`, `P_msg = Y^-1`; the scale is `min(1, chi2 / max_u d2_u)` (1 for
-/// a consistent message, continuous above the level). `None` if a block
-/// covariance is not positive definite or a value is not finite (the
-/// message is then left out: scale 0).
+/// a consistent message, continuous above the level), with the largest
+/// `d2_u`. The factorisation of `Y` is the content check's
+/// ([`Message::check_content`]): a message whose `Y` is not positive
+/// definite gives [`Containment::NotPositiveDefinite`] (fusion rejects it,
+/// as the content check would have); a block covariance that is not
+/// positive definite or a value that is not finite gives
+/// [`Containment::Untestable`] (the message is left out: scale 0).
 pub(crate) fn containment_scale<T: Real, const N: usize>(
     x_own: &SVector<T, N>,
     p_own: &SMatrix<T, N, N>,
     msg: &Message<T, N>,
     chi2: T,
-) -> Option<(T, T)> {
+) -> Result<(T, T), Containment> {
     // Only the 6 x 6 UAV blocks of P_msg = Y^-1 are needed: from
     // V = L^-T (Y = L L^T), P_msg[i, j] = sum_{k >= max(i, j)} V[i, k] V[j, k],
     // which is half the work of the whole inverse.
     let mut v = SMatrix::<T, N, N>::zeros();
     if !cholesky_into(&msg.info, &mut v) {
-        return None;
+        return Err(Containment::NotPositiveDefinite);
     }
     inverse_factor_cholesky(&mut v);
-    let p_msg = |i: usize, j: usize| {
-        let mut acc = T::zero();
-        for k in i.max(j)..N {
-            acc += v[(i, k)] * v[(j, k)];
-        }
-        acc
-    };
     let h = N / 2;
     let mut worst = T::zero();
     for u in 0..h / 3 {
-        let idx = |a: usize| if a < 3 { 3 * u + a } else { h + 3 * u + a - 3 };
+        let idx: [usize; 6] =
+            core::array::from_fn(|a| if a < 3 { 3 * u + a } else { h + 3 * u + a - 3 });
+        let p_msg = inverse_block_from_factor(&v, &idx);
         let mut c = SMatrix::<T, 6, 6>::zeros();
         let mut d = SVector::<T, 6>::zeros();
         for a in 0..6 {
-            d[a] = msg.x[idx(a)] - x_own[idx(a)];
+            d[a] = msg.x[idx[a]] - x_own[idx[a]];
             for b in 0..=a {
-                let e = p_own[(idx(a), idx(b))] + p_msg(idx(a), idx(b));
+                let e = p_own[(idx[a], idx[b])] + p_msg[(a, b)];
                 c[(a, b)] = e;
                 c[(b, a)] = e;
             }
         }
         symmetrize(&mut c);
         if !cholesky(&mut c) {
-            return None;
+            return Err(Containment::Untestable);
         }
         let s = cholesky_solve(&c, &d);
         let d2 = d.dot(&s);
         if !d2.finite() {
-            return None;
+            return Err(Containment::Untestable);
         }
         if d2 > worst {
             worst = d2;
         }
     }
     let scale = if worst > chi2 { chi2 / worst } else { T::one() };
-    Some((scale, worst))
+    Ok((scale, worst))
+}
+
+/// Why [`containment_scale`] gave no scale.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Containment {
+    /// The message's information matrix is not positive definite.
+    NotPositiveDefinite,
+    /// A block covariance is not positive definite or the statistic is not finite.
+    Untestable,
 }

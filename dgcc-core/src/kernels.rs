@@ -578,6 +578,33 @@ pub(crate) fn inverse_factor_cholesky<T: Real, const N: usize>(a: &mut SMatrix<T
     inverse_factor_impl::<T, N>(None, a.as_mut_slice());
 }
 
+/// The `K x K` block `A^-1[idx, idx]` (lower triangle and diagonal; the
+/// strict upper triangle is left zero) from `V = L^-T` of
+/// [`inverse_factor_cholesky`]: `sum_k V[idx_a, k] V[idx_b, k]` by
+/// contiguous columns of `V` from the smallest index on (`V` is upper
+/// triangular, so the terms below `max(idx_a, idx_b)` are exact zeros and
+/// every entry equals the short dot product bit for bit). Each index must
+/// be below `N`; a larger one reads nothing and gives zeros.
+pub(crate) fn inverse_block_from_factor<T: Real, const N: usize, const K: usize>(
+    v: &SMatrix<T, N, N>,
+    idx: &[usize; K],
+) -> SMatrix<T, K, K> {
+    let mut out = SMatrix::<T, K, K>::zeros();
+    let lo = idx.iter().copied().min().unwrap_or(N);
+    let vs = v.as_slice();
+    for k in lo..N {
+        let col = &vs[k * N..(k + 1) * N];
+        let g: [T; K] = core::array::from_fn(|a| col.get(idx[a]).copied().unwrap_or(T::zero()));
+        let o = out.as_mut_slice();
+        for b in 0..K {
+            for a in b..K {
+                o[b * K + a] += g[a] * g[b];
+            }
+        }
+    }
+    out
+}
+
 /// `out = L L^T` from the factor of [`cholesky`] (its lower triangle; the
 /// strict upper triangle of `l` is not read), symmetric by construction.
 pub(crate) fn product_llt<T: Real, const N: usize>(
@@ -765,6 +792,22 @@ mod tests {
             let mut full = l;
             invert_cholesky(&mut full);
             let want = a.try_inverse().unwrap();
+            // The UAV blocks (positions u, velocities u) bit for bit as the dot products.
+            for u in 0..3 {
+                let idx = [3 * u, 3 * u + 1, 3 * u + 2, 9 + 3 * u, 10 + 3 * u, 11 + 3 * u];
+                let blk = inverse_block_from_factor(&v, &idx);
+                for a in 0..6 {
+                    for b in 0..6 {
+                        let (i, j) = (idx[a], idx[b]);
+                        let mut e = 0.0;
+                        for k in i.max(j)..N {
+                            e += v[(i, k)] * v[(j, k)];
+                        }
+                        let got = if a >= b { blk[(a, b)] } else { 0.0 };
+                        prop_assert_eq!(got, if a >= b { e } else { 0.0 });
+                    }
+                }
+            }
             for j in 0..N {
                 for i in 0..N {
                     if i > j {

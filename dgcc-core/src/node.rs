@@ -10,8 +10,8 @@ use crate::config::{Algorithm, LocalUpdate, NoiseModel, Params, Variant};
 use crate::error::Error;
 use crate::fmt::{alert, trace};
 use crate::fusion::{
-    Checked, FastCiFailure, Incoming, Message, Rejection, Rejections, containment_scale, fast_ci,
-    fast_ci_scaled,
+    Checked, Containment, FastCiFailure, Incoming, Message, Rejection, Rejections,
+    containment_scale, fast_ci, fast_ci_scaled,
 };
 use crate::motion;
 use crate::noise;
@@ -622,8 +622,18 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
     /// message (from [`Node::message`]) among them saves one inversion.
     /// Late, future, duplicate, unknown, non-finite and non-positive-definite
     /// messages are counted and not fused; the content of every message
-    /// (finite, positive definite) is checked here. Must follow [`Node::update`].
+    /// (finite, positive definite) is checked here, once (dgcc-robust's
+    /// containment test factorises each neighbour's information matrix:
+    /// that factorisation is the positive-definiteness check). Must follow
+    /// [`Node::update`].
     pub fn fuse(&mut self, messages: &[Message<T, N>]) -> Result<FuseReport<T, L>, Error> {
+        self.fuse_incoming(messages)
+    }
+
+    /// [`Node::fuse`] over references to messages, for callers that keep
+    /// them in fixed slots (`&[&own, &decoded[0], ...]`: no message is
+    /// copied), e.g. decoded by [`crate::wire::Receiver::receive_raw_into`].
+    pub fn fuse_refs(&mut self, messages: &[&Message<T, N>]) -> Result<FuseReport<T, L>, Error> {
         self.fuse_incoming(messages)
     }
 
@@ -656,6 +666,11 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         if !self.variant.cooperative {
             return Ok(report);
         }
+        let rp = &self.params.robust;
+        // dgcc-robust's containment test factorises every neighbour's
+        // information matrix: that factorisation is the content check's
+        // positive-definiteness test, so it is not run twice.
+        let contain = self.variant.local == LocalUpdate::Robust && rp.containment;
         let mut own_idx = None;
         let mut by_sender: [Option<usize>; L] = [None; L];
         for (idx, incoming) in messages.iter().enumerate() {
@@ -670,6 +685,8 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                     Err(Rejection::Duplicate)
                 } else if incoming.content_checked() {
                     Ok(())
+                } else if contain {
+                    msg.check_values()
                 } else {
                     msg.check_content()
                 }
@@ -678,6 +695,25 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 Err(r) => report.rejected.count(r),
                 Ok(()) => by_sender[msg.sender as usize] = Some(idx),
             }
+        }
+        // Containment (spec §11 [design]): each neighbour's UAV blocks
+        // against the own posterior scale its CI weight; a message whose
+        // information is not positive definite is rejected here.
+        let mut scale = [T::one(); L];
+        if contain {
+            for slot in by_sender.iter_mut() {
+                let Some(i) = *slot else { continue };
+                let o = messages[i].incoming();
+                match containment_scale(&self.x, &self.p, o, rp.containment_chi2) {
+                    Ok((c, _)) => scale[o.sender as usize % L] = c,
+                    Err(Containment::Untestable) => scale[o.sender as usize % L] = T::zero(),
+                    Err(Containment::NotPositiveDefinite) => {
+                        report.rejected.count(Rejection::NotPositiveDefinite);
+                        *slot = None;
+                    }
+                }
+            }
+            report.containment = Some(scale);
         }
         let computed;
         let own: &Message<T, N> = match own_idx {
@@ -708,18 +744,8 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             report.outcome = FuseOutcome::FusedNotPositiveDefinite;
             return Ok(report);
         }
-        let rp = &self.params.robust;
         // The fused covariance is written straight into `self.p`.
-        let fused = if self.variant.local == LocalUpdate::Robust && rp.containment {
-            // Containment (spec §11 [design]): each neighbour's UAV blocks
-            // against the own posterior; the message's CI weight is scaled.
-            let mut scale = [T::one(); L];
-            for o in others.clone() {
-                let j = o.sender as usize % L;
-                scale[j] = containment_scale(&self.x, &self.p, o, rp.containment_chi2)
-                    .map_or(T::zero(), |(c, _)| c);
-            }
-            report.containment = Some(scale);
+        let fused = if contain {
             fast_ci_scaled(own, others, |j| scale[j % L], set_weight, &mut self.p)
         } else {
             fast_ci(own, others, set_weight, &mut self.p)

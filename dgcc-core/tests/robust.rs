@@ -314,6 +314,60 @@ fn containment_rejects_an_inconsistent_message_and_accepts_a_consistent_one() {
     assert!(e2.abs() > 10.0, "uncontained error {e2} m");
 }
 
+/// dgcc-robust checks a plain message's positive definiteness with its
+/// containment test's factorisation (not a second one): `fuse`, `fuse_refs`
+/// and `fuse_checked` give the same bits, and a message whose information
+/// is not positive definite is refused as such, counted once, in each.
+#[test]
+fn the_containment_factorisation_is_the_content_check() {
+    use dgcc_core::{Checked, FuseOutcome, Rejection};
+    let mut obs_rng = common::Rng::new(5);
+    let obs = observe(100, &mut obs_rng, 0.0, 0.0, false);
+    let fresh = || {
+        let mut nodes = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+        let mut msgs: Vec<Msg3<f64>> = Vec::new();
+        for (i, n) in nodes.iter_mut().enumerate() {
+            n.predict(100, 10.0).unwrap();
+            n.update(&obs.uu[i], &obs.ub[i]).unwrap();
+            msgs.push(n.message().unwrap());
+        }
+        (nodes, msgs)
+    };
+    // A neighbour whose information matrix is not positive definite.
+    let (_, msgs) = fresh();
+    let mut npd = msgs[2];
+    npd.info[(5, 5)] = -1.0;
+    assert_eq!(npd.check_content(), Err(Rejection::NotPositiveDefinite));
+    for bad in [false, true] {
+        let third = if bad { npd } else { msgs[2] };
+        let (mut a, _) = fresh();
+        let (mut b, _) = fresh();
+        let (mut c, _) = fresh();
+        let ra = a[0].fuse(&[msgs[0], msgs[1], third]).unwrap();
+        let rb = b[0].fuse_refs(&[&msgs[0], &msgs[1], &third]).unwrap();
+        let mut checked = vec![
+            Checked::new(msgs[0]).unwrap(),
+            Checked::new(msgs[1]).unwrap(),
+        ];
+        if !bad {
+            checked.push(Checked::new(third).unwrap());
+        }
+        let rc = c[0].fuse_checked(&checked).unwrap();
+        assert_eq!(ra, rb);
+        assert_eq!(ra.outcome, FuseOutcome::Fused);
+        assert_eq!(ra.rejected.not_positive_definite, u32::from(bad));
+        assert_eq!(rc.rejected.not_positive_definite, 0);
+        assert_eq!(ra.weights, rc.weights);
+        assert_eq!(ra.containment, rc.containment);
+        for (x, y) in [(&a[0], &b[0]), (&a[0], &c[0])] {
+            assert_eq!(x.state().as_slice(), y.state().as_slice());
+            assert_eq!(x.covariance().as_slice(), y.covariance().as_slice());
+        }
+        // The refused message had no weight; the good one was fused.
+        assert_eq!(ra.weights[2] == 0.0, bad, "{:?}", ra.weights);
+    }
+}
+
 #[test]
 fn robust_f32_agrees_with_f64_over_300_epochs() {
     let a = run_swarm::<f64>(Algorithm::DgccRobust, Params::default(), 300, 42, true);

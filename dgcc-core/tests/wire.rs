@@ -834,6 +834,52 @@ fn non_finite_and_not_positive_definite() {
     assert!(one::<f32, 18, 3>(&mut rx, &frame(&good)).is_ok());
 }
 
+/// `receive_raw_into` leaves the content check to fusion: a non-finite or
+/// not positive definite message passes it (and advances its sender's
+/// epoch), everything else is still refused, and the same frames through
+/// `receive_into` are refused for their content.
+#[test]
+fn raw_receive_leaves_the_content_to_fusion() {
+    let mut raw = Receiver::<3>::new();
+    let mut checked = Receiver::<3>::new();
+    let good = message::<f32, 18>(1, 4, 8);
+    let mut npd = good;
+    npd.info[(5, 5)] = -1.0;
+    let mut nan = good;
+    nan.epoch = 5;
+    nan.x[3] = f32::NAN;
+    let mut out = dgcc_core::Checked::<f32, 18>::empty().into_message();
+    assert_eq!(raw.receive_raw_into(&frame(&npd), &mut out), Ok(()));
+    assert!(bits_eq(&out, &npd));
+    assert_eq!(
+        out.check_content(),
+        Err(dgcc_core::Rejection::NotPositiveDefinite)
+    );
+    assert_eq!(raw.last_epoch(1), Some(4));
+    assert_eq!(raw.receive_raw_into(&frame(&nan), &mut out), Ok(()));
+    assert_eq!(out.check_content(), Err(dgcc_core::Rejection::NonFinite));
+    assert_eq!(raw.accepted(), 2);
+    // Replay and framing are still the receiver's.
+    assert_eq!(
+        raw.receive_raw_into(&frame(&npd), &mut out),
+        Err(WireError::Stale)
+    );
+    let mut bad = frame(&good);
+    bad[3] ^= 0x40;
+    assert!(raw.receive_raw_into(&bad, &mut out).is_err());
+    assert_eq!(raw.drops().stale, 1);
+    // The checked path refuses both for their content.
+    assert_eq!(
+        checked.receive_into(&frame(&npd), &mut out),
+        Err(WireError::NotPositiveDefinite)
+    );
+    assert_eq!(
+        checked.receive_into(&frame(&nan), &mut out),
+        Err(WireError::NonFinite)
+    );
+    assert_eq!(checked.last_epoch(1), None);
+}
+
 #[test]
 fn stale_and_duplicate_epochs() {
     for auth in [false, true] {

@@ -70,11 +70,17 @@ fn run_config<const CFG: usize>(meter: &mut meter::Meter, slice: &slice::Slice) 
     use dgcc_core::Algorithm;
     let c = &CONFIGS[CFG];
     println!("CONFIG {} {} {}", CFG, c.name, c.uavs);
+    // dgcc-robust's fusion checks the received content itself (its
+    // containment test's factorisation): raw slots, no receiver check.
+    use dgcc_core::{Checked, Message};
     let r = match (c.algo, c.uavs) {
         (Algorithm::SEkf, _) => swarm::run_sekf::<CFG, 3>(meter, slice),
-        (_, 2) => swarm::run::<CFG, 2, 12, 6>(meter, slice, c.algo, false),
-        (_, 4) => swarm::run::<CFG, 4, 24, 8>(meter, slice, c.algo, false),
-        _ => swarm::run::<CFG, 3, 18, 7>(meter, slice, c.algo, CFG == 0),
+        (Algorithm::DgccRobust, _) => {
+            swarm::run::<CFG, 3, 18, 7, Message<f32, 18>>(meter, slice, c.algo, CFG == 0)
+        }
+        (_, 2) => swarm::run::<CFG, 2, 12, 6, Checked<f32, 12>>(meter, slice, c.algo, false),
+        (_, 4) => swarm::run::<CFG, 4, 24, 8, Checked<f32, 24>>(meter, slice, c.algo, false),
+        _ => swarm::run::<CFG, 3, 18, 7, Checked<f32, 18>>(meter, slice, c.algo, CFG == 0),
     };
     match r {
         Ok(s) => {

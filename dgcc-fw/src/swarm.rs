@@ -102,7 +102,7 @@ fn account(sum: &mut Summary, c: &UavCost, epoch: u32, uav: usize) {
 /// over the whole slice. `verbose`: print `EST` and `EPC` lines per epoch
 /// and UAV (the main configuration).
 #[inline(never)]
-pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
+pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize, S: link::Slot<N>>(
     meter: &mut Meter,
     slice: &Slice,
     algo: Algorithm,
@@ -125,7 +125,7 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
     // message by `Node::message_into`, the others by the decoder); fusion
     // takes references to the slots, so no 1.4 KB message is ever copied.
     let mut own = [Checked::<f32, N>::empty(); L];
-    let mut decoded = [Checked::<f32, N>::empty(); L];
+    let mut decoded = [S::empty(); L];
     let mut frames = [link::Frame::EMPTY; L];
     let mut receivers = [const { dgcc_core::wire::Receiver::<L>::new() }; L];
     let mut sum = Summary {
@@ -190,7 +190,7 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
                         slot.clear();
                     } else {
                         // Decoded straight into its slot (no copy).
-                        f.decode_into::<L, N>(rx, slot)?;
+                        slot.decode(f, rx)?;
                     }
                 }
                 Ok::<(), link::LinkError>(())
@@ -201,15 +201,15 @@ pub fn run<const CFG: usize, const L: usize, const N: usize, const M: usize>(
                 fail("decode", k, i)
             })?;
             // The own message (if any) and the decoded ones, by reference.
-            let mut inbox: heapless::Vec<&Checked<f32, N>, L> = heapless::Vec::new();
+            let mut inbox: heapless::Vec<&S, L> = heapless::Vec::new();
             for (j, m) in decoded.iter().enumerate() {
-                let m = if j == i { &own[i] } else { m };
-                if m.message().sender != u8::MAX {
+                if j != i && m.message().sender != u8::MAX {
                     let _ = inbox.push(m);
                 }
             }
+            let own_i = &own[i];
             let (r, n) = meter.measure_n(region::id(CFG, region::FUSION), || {
-                node.fuse_checked(&inbox)
+                S::fuse(node, own_i, &inbox)
             });
             cost[i].fusion = n;
             r.map_err(|_| fail("fuse", k, i))?;

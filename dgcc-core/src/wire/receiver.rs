@@ -156,7 +156,28 @@ impl<const L: usize> Receiver<L> {
         frame: &[u8],
         out: &mut Message<T, N>,
     ) -> Result<(), WireError> {
-        let r = self.check(frame, out);
+        let r = self.check(frame, out, true);
+        self.count(r)
+    }
+
+    /// [`Receiver::receive_into`] without the content check (finite values,
+    /// positive trace, positive definite information matrix): framing, CRC,
+    /// format, dimension, tag, sender, replay and epoch are checked here,
+    /// the content by [`crate::Node::fuse_refs`] / [`crate::Node::fuse`],
+    /// which must follow. For dgcc-robust, whose containment test
+    /// factorises every neighbour's information matrix anyway: its
+    /// factorisation is then the only one (one 18 x 18 Cholesky per message
+    /// fewer). A message refused there still advanced its sender's epoch here.
+    pub fn receive_raw_into<T: WireScalar, const N: usize>(
+        &mut self,
+        frame: &[u8],
+        out: &mut Message<T, N>,
+    ) -> Result<(), WireError> {
+        let r = self.check(frame, out, false);
+        self.count(r)
+    }
+
+    fn count(&mut self, r: Result<(), WireError>) -> Result<(), WireError> {
         match r {
             Ok(()) => self.accepted = self.accepted.saturating_add(1),
             Err(e) => self.drops.count(e),
@@ -168,6 +189,7 @@ impl<const L: usize> Receiver<L> {
         &mut self,
         frame: &[u8],
         out: &mut Message<T, N>,
+        content: bool,
     ) -> Result<(), WireError> {
         const { assert!(N <= MAX_N, "dgcc-core wire: N must fit in one byte") };
         let body = match frame.split_last() {
@@ -235,10 +257,12 @@ impl<const L: usize> Receiver<L> {
             }
             self.last_counter[s] = Some(counter);
         }
-        out.check_content().map_err(|e| match e {
-            Rejection::NonFinite => WireError::NonFinite,
-            _ => WireError::NotPositiveDefinite,
-        })?;
+        if content {
+            out.check_content().map_err(|e| match e {
+                Rejection::NonFinite => WireError::NonFinite,
+                _ => WireError::NotPositiveDefinite,
+            })?;
+        }
         match self.last_epoch[s] {
             Some(e) if out.epoch < e => return Err(WireError::Stale),
             Some(e) if out.epoch == e => return Err(WireError::Duplicate),
