@@ -274,6 +274,26 @@ pub struct RobustParams<T> {
     /// spike moves the mean by at most `a k1` = 0.49 and does not set the
     /// link aside. Not fed on manoeuvre epochs.
     pub bias_alpha: T,
+    /// `markov`: each link's probability of being faulty, a two-state
+    /// (healthy / faulty) hidden Markov chain observed through its joint
+    /// w-test statistic: `w ~ N(0, 1)` when healthy, `N(0, fault_scale^2)`
+    /// when faulty (a contaminated normal). The probability carried from
+    /// epoch to epoch is what makes a persistent fault of a few sigma stay
+    /// rejected: each epoch's w alone sits in IGG-III's partial band and
+    /// would let part of the bias in, epoch after epoch. It caps the
+    /// link's weight at the posterior mean of its inverse variance ratio,
+    /// `(1 - p) + p / fault_scale^2`.
+    pub markov: bool,
+    /// `markov`: probability per epoch that a healthy link becomes faulty,
+    /// in (0, 1) (1e-3: one fault onset per 100 s of a link at 10 Hz).
+    pub fault_onset: T,
+    /// `markov`: probability per epoch that a faulty link becomes healthy,
+    /// in (0, 1) (0.01: faults last 10 s on average at 10 Hz; the fault
+    /// windows of the simulations are 25-80 s).
+    pub fault_end: T,
+    /// `markov`: std of a faulty link's w-statistic, > 1 (10: the faults of
+    /// interest are 3-20 sigma).
+    pub fault_scale: T,
     /// `manoeuvre`: when the median squared standardised innovation of the
     /// epoch's rows is far above its chi-square(1) value, inflate the own
     /// UAV's block of the predicted covariance instead of R.
@@ -336,6 +356,10 @@ impl<T: Real> Default for RobustParams<T> {
             persistent: true,
             joint_k0: T::lit(2.5),
             bias_alpha: T::lit(0.1),
+            markov: true,
+            fault_onset: T::lit(1e-3),
+            fault_end: T::lit(0.01),
+            fault_scale: T::lit(10.0),
             manoeuvre: true,
             containment: true,
             link_alpha: T::lit(0.02),
@@ -379,6 +403,12 @@ impl<T: Real> RobustParams<T> {
             && self.k1 > self.joint_k0
             && pos(self.bias_alpha)
             && self.bias_alpha <= T::one()
+            && pos(self.fault_onset)
+            && self.fault_onset < T::one()
+            && pos(self.fault_end)
+            && self.fault_end < T::one()
+            && self.fault_scale.finite()
+            && self.fault_scale > T::one()
             && pos(self.link_floor)
             && self.link_floor <= self.link_cap
             && pos(self.k0)
@@ -404,6 +434,10 @@ impl<T: Real> RobustParams<T> {
             persistent: self.persistent,
             joint_k0: c(self.joint_k0),
             bias_alpha: c(self.bias_alpha),
+            markov: self.markov,
+            fault_onset: c(self.fault_onset),
+            fault_end: c(self.fault_end),
+            fault_scale: c(self.fault_scale),
             manoeuvre: self.manoeuvre,
             containment: self.containment,
             link_alpha: c(self.link_alpha),

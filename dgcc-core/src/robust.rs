@@ -62,6 +62,10 @@ pub struct LinkNoise<T, const L: usize, const B: usize> {
     pub station_bias: [T; B],
     /// `persistent`: the same per U-U peer.
     pub peer_bias: [T; L],
+    /// `markov`: per station, the posterior probability that it is faulty.
+    pub station_fault: [T; B],
+    /// `markov`: the same per U-U peer.
+    pub peer_fault: [T; L],
 }
 
 impl<T: Real, const L: usize, const B: usize> LinkNoise<T, L, B> {
@@ -74,6 +78,8 @@ impl<T: Real, const L: usize, const B: usize> LinkNoise<T, L, B> {
             peer_seen: [false; L],
             station_bias: [T::zero(); B],
             peer_bias: [T::zero(); L],
+            station_fault: [T::zero(); B],
+            peer_fault: [T::zero(); L],
         }
     }
 }
@@ -371,6 +377,9 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     let mut w_pe = [T::one(); L];
     let joint = rp.robust_weights && rp.joint_test;
     let mut tests = Tests::<T, L, B>::default();
+    // `markov`: this epoch's fault probabilities (stored after the update).
+    let mut st_fault = links.station_fault;
+    let mut pe_fault = links.peer_fault;
     if joint {
         let mut p_st = [T::one(); B];
         let mut p_pe = [T::one(); L];
@@ -410,9 +419,37 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
                 p_pe[j] = igg3(links.peer_bias[j] / sd, rp.joint_k0, rp.k1, rp.weight_floor);
             }
         }
+        if rp.markov {
+            // The fault probabilities carried from the last epoch cap the
+            // weights the w-test starts from.
+            for b in 0..B {
+                let c = markov_weight(markov_predict(links.station_fault[b], rp), rp);
+                p_st[b] = if c < p_st[b] { c } else { p_st[b] };
+            }
+            for j in 0..L {
+                let c = markov_weight(markov_predict(links.peer_fault[j], rp), rp);
+                p_pe[j] = if c < p_pe[j] { c } else { p_pe[j] };
+            }
+        }
         tests = joint_weights(rows, &proj.hph, &st_var, &pe_var, rp, (&p_st, &p_pe))?;
         w_st = tests.w_st;
         w_pe = tests.w_pe;
+        if rp.markov {
+            // This epoch's joint w of each link updates its fault probability,
+            // which caps its weight.
+            for b in 0..B {
+                let pp = markov_predict(links.station_fault[b], rp);
+                st_fault[b] = tests.t_st[b].map_or(pp, |t| markov_update(pp, t, rp));
+                let c = markov_weight(st_fault[b], rp);
+                w_st[b] = if c < w_st[b] { c } else { w_st[b] };
+            }
+            for j in 0..L {
+                let pp = markov_predict(links.peer_fault[j], rp);
+                pe_fault[j] = tests.t_pe[j].map_or(pp, |t| markov_update(pp, t, rp));
+                let c = markov_weight(pe_fault[j], rp);
+                w_pe[j] = if c < w_pe[j] { c } else { w_pe[j] };
+            }
+        }
         // What feeds the persistent-bias means: each link against the
         // others (RELATIVE_SCALE), with the weights just found.
         if rp.persistent {
@@ -537,6 +574,10 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
         return Err(SkipReason::NonFinite);
     }
 
+    if joint && rp.markov && report.inflation == T::one() {
+        links.station_fault = st_fault;
+        links.peer_fault = pe_fault;
+    }
     if joint && rp.persistent && report.inflation == T::one() {
         let a = rp.bias_alpha;
         let feed = |m: &mut T, t: T| {
@@ -837,6 +878,41 @@ fn hph_relative<T: Real, const N: usize, const M: usize>(
     out
 }
 
+/// `markov`: the fault probability one epoch on,
+/// `p (1 - fault_end) + (1 - p) fault_onset`.
+fn markov_predict<T: Real>(p: T, rp: &crate::config::RobustParams<T>) -> T {
+    p * (T::one() - rp.fault_end) + (T::one() - p) * rp.fault_onset
+}
+
+/// `markov`: the fault probability after a w-statistic `t`, by Bayes with
+/// `t ~ N(0, 1)` (healthy) against `N(0, c^2)` (faulty, `c = fault_scale`):
+/// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`, bounded to +-30 (so that a
+/// link is never certain either way and the result is finite in `f32`).
+fn markov_update<T: Real>(prior: T, t: T, rp: &crate::config::RobustParams<T>) -> T {
+    let c = rp.fault_scale;
+    let lim = T::lit(30.0);
+    let odds = (prior / (T::one() - prior)).ln()
+        + t * t * T::lit(0.5) * (T::one() - T::one() / (c * c))
+        - c.ln();
+    let odds = if odds > lim {
+        lim
+    } else if odds < -lim {
+        -lim
+    } else if odds.finite() {
+        odds
+    } else {
+        return prior;
+    };
+    T::one() / (T::one() + (-odds).exp())
+}
+
+/// `markov`: the weight cap of a link with fault probability `p`, the
+/// posterior mean of its inverse variance ratio, `(1 - p) + p / c^2`.
+fn markov_weight<T: Real>(p: T, rp: &crate::config::RobustParams<T>) -> T {
+    let c = rp.fault_scale;
+    (T::one() - p) + p / (c * c)
+}
+
 /// `|L^-1 c|^2 = c^T S^-1 c` for a `c` that is zero before row `from`
 /// (the forward solve starts there).
 fn forward_norm2<T: Real, const M: usize>(
@@ -878,6 +954,31 @@ pub(crate) fn inflate_own<T: Real, const N: usize>(p: &mut SMatrix<T, N, N>, own
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The two-state chain's steps against values computed by hand (Python,
+    /// the same formulas): one epoch of prediction, Bayes' rule on the
+    /// log-odds with its +-30 bound, the weight cap.
+    #[test]
+    fn markov_steps_are_the_hand_values() {
+        let rp = crate::config::RobustParams::<f64>::default();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(markov_predict(0.2, &rp), 0.1988));
+        assert!(close(markov_update(0.5, 0.0, &rp), 0.0909090909090909));
+        assert!(close(markov_update(0.5, 3.0, &rp), 0.8958942252836886));
+        assert!(close(markov_update(1e-3, 2.0, &rp), 0.0007244740546330211));
+        assert!(close(markov_update(0.999, 0.5, &rp), 0.9912326935414507));
+        // The bound: log-odds 30, not certainty; and no NaN from p = 0.
+        assert!(close(markov_update(0.5, 100.0, &rp), 0.9999999999999065));
+        assert!(markov_update(0.0, 0.0, &rp) > 0.0);
+        assert!(markov_update(0.5, f64::NAN, &rp) == 0.5);
+        assert!(close(markov_weight(0.0, &rp), 1.0));
+        assert!(close(markov_weight(1.0, &rp), 0.01));
+        assert!(close(markov_weight(0.5, &rp), 0.505));
+        // f32 runs the same sequence.
+        let r32 = rp.cast::<f32>();
+        assert!((markov_update(0.5f32, 3.0, &r32) - 0.8958942).abs() < 1e-6);
+        assert!(markov_update(1e-3f32, 40.0, &r32).is_finite());
+    }
 
     /// A 2 U-U + 4 single-difference epoch of UAV 0 (peers 1 and 2,
     /// stations 1..=4 against reference 0) with a fixed SPD `H P H^T`.

@@ -429,7 +429,9 @@ fn the_persistent_test_keeps_healthy_links_and_forgets_a_removed_bias() {
     let mut on = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
     let k1 = Params::<f64>::default().robust.k1;
     let w = biased_run(&mut on[0], 100, 400, [0.0; 6]);
-    assert!(w.iter().all(|&v| v == 1.0), "healthy: {w:?}");
+    // `markov` keeps every link's fault probability at about its onset
+    // rate, 1e-3: weight 1 - p (1 - 1 / 10^2) = 0.9989.
+    assert!(w.iter().all(|&v| v > 0.998), "healthy: {w:?}");
     let ln = *on[0].link_noise();
     assert!(
         ln.station_bias.iter().all(|b| b.abs() < 0.5),
@@ -453,4 +455,46 @@ fn the_persistent_test_keeps_healthy_links_and_forgets_a_removed_bias() {
     let w = biased_run(&mut on[0], 450, 490, [0.0; 6]);
     assert!(w.iter().all(|&v| v > 0.99), "released: {w:?}");
     assert!(pos_err(&on[0], 489) < 0.5, "{}", pos_err(&on[0], 489));
+}
+
+/// `markov`: a bias of a few sigma, which each epoch's w-test alone
+/// down-weights only partly (IGG-III's band), stays out for as long as it
+/// lasts because the fault probability carries over; without it part of
+/// the bias enters every epoch and the estimate drifts. After the bias
+/// ends the probability decays and the link returns.
+#[test]
+fn a_persistent_moderate_bias_stays_out_with_the_markov_chain() {
+    let run = |markov: bool| {
+        let mut p = Params::default();
+        p.robust.markov = markov;
+        let mut nodes = warm_swarm(Algorithm::DgccRobust, p, 100);
+        let mut bias = [0.0; 6];
+        bias[3] = 9.0;
+        let mut worst_w = 0.0f64;
+        let mut worst_e = 0.0f64;
+        for k in 100..300 {
+            let w = biased_run(&mut nodes[0], k, k + 1, bias);
+            if k >= 105 {
+                worst_w = worst_w.max(w[3]);
+            }
+            worst_e = worst_e.max(pos_err(&nodes[0], k));
+        }
+        let ln = *nodes[0].link_noise();
+        let w = biased_run(&mut nodes[0], 300, 360, [0.0; 6]);
+        (
+            worst_w,
+            worst_e,
+            ln.station_fault[3],
+            w[3],
+            pos_err(&nodes[0], 359),
+        )
+    };
+    let on = run(true);
+    let off = run(false);
+    println!("markov on (worst weight, worst error m, p, weight after, error after) {on:?}");
+    println!("markov off {off:?}");
+    assert!(on.0 < 0.02, "{on:?}");
+    assert!(on.2 > 0.99, "{on:?}");
+    assert!(on.3 > 0.99 && on.4 < 0.5, "released: {on:?}");
+    assert!(on.1 < off.1, "{on:?} vs {off:?}");
 }

@@ -66,6 +66,11 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             off(|r| r.persistent = false),
         ));
         v.push(variant(
+            "-markov",
+            Algorithm::DgccRobust,
+            off(|r| r.markov = false),
+        ));
+        v.push(variant(
             "-manoeuvre",
             Algorithm::DgccRobust,
             off(|r| r.manoeuvre = false),
