@@ -8,6 +8,9 @@
 //!   of spec §9 ([`Start::from_dataset`] says which).
 //! * [`run`]: drives the nodes and hands every (epoch, UAV) output to a sink.
 //!
+//! [`Prepared`] and [`Start`] are the host's one dataset-to-node pipeline:
+//! the threaded swarm (`crate::swarm`) cuts its nodes' rows from them too.
+//!
 //! S-EKF is one single-UAV node per UAV (`L = 1`, U-B rows only, no fusion).
 
 use dgcc_core::{
@@ -36,14 +39,39 @@ pub enum EngineError {
     /// The dataset has no row at all.
     #[error("the dataset has no observation rows")]
     Empty,
+    /// The site's reference id is none of its stations.
+    #[error("the reference station {0} is not in the site")]
+    UnknownReference(usize),
+    /// A U-B row names a station the site does not have.
+    #[error("epoch {epoch}, uav {uav}: unknown station {station}")]
+    UnknownStation {
+        /// The row's epoch.
+        epoch: u32,
+        /// The row's UAV.
+        uav: usize,
+        /// The station id it names.
+        station: usize,
+    },
+    /// A row's UAV is not below the dataset's UAV count.
+    #[error("epoch {epoch}: uav {uav} is not one of the dataset's {uavs} UAVs")]
+    UnknownUav {
+        /// The row's epoch.
+        epoch: u32,
+        /// The row's UAV.
+        uav: usize,
+        /// The dataset's UAV count.
+        uavs: usize,
+    },
 }
 
-/// Rows of one processed epoch: flat, per UAV via offsets.
-#[derive(Clone, Debug)]
-pub struct EpochRows {
+/// One processed epoch: its counter and time (its rows are
+/// [`Prepared::uu`] and [`Prepared::ub`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProcessedEpoch {
     /// The dataset's epoch counter.
     pub epoch: u32,
-    /// Its time, s.
+    /// Its time, s (the `ub.csv` time when the epoch has U-B rows, else the
+    /// `uu.csv` one).
     pub t_s: f64,
 }
 
@@ -58,7 +86,7 @@ pub struct Prepared {
     /// Dataset station id of every site index.
     pub station_ids: Vec<usize>,
     /// Processed epochs, ascending.
-    pub epochs: Vec<EpochRows>,
+    pub epochs: Vec<ProcessedEpoch>,
     uu: Vec<UuRange<f64>>,
     ub: Vec<UbRange<f64>>,
     /// `uu[uu_off[e * L + i]..uu_off[e * L + i + 1]]` are UAV i's rows of epoch e.
@@ -69,6 +97,10 @@ pub struct Prepared {
 impl Prepared {
     /// Buckets `ds`'s rows; `uu_override` replaces `ds.uu` (a Monte Carlo
     /// redraw). Rows of one (epoch, UAV) keep ascending peer / station order.
+    ///
+    /// The dataset need not be validated (the swarm validates it first, the
+    /// Monte Carlo redraws are not): a station id or reference outside the
+    /// site, or a row's UAV not below `meta.uavs`, is an error, not a guess.
     pub fn new(ds: &Dataset, uu_override: Option<&[UuRow]>) -> Result<Self, EngineError> {
         let uavs = ds.meta.uavs;
         if uavs == 0 || uavs > MAX_UAVS {
@@ -80,13 +112,12 @@ impl Prepared {
         }
         let station_ids: Vec<usize> = ds.site.stations.iter().map(|s| s.id).collect();
         let positions: Vec<[f64; 3]> = ds.site.stations.iter().map(|s| s.enu).collect();
-        let reference = station_ids
-            .iter()
-            .position(|&id| id == ds.site.reference)
-            .unwrap_or(0);
+        let reference = station_index(&station_ids, ds.site.reference)
+            .ok_or(EngineError::UnknownReference(ds.site.reference))?;
         let site = Site::new(&positions, reference).map_err(EngineError::Core)?;
         let uu_rows = uu_override.unwrap_or(&ds.uu);
-        // Processed epochs: the union of the row epochs.
+        // Processed epochs: the union of the row epochs; an epoch's time is
+        // its first U-B row's, else its first U-U row's.
         let mut keys: Vec<(u32, f64)> = ds
             .ub
             .iter()
@@ -98,24 +129,32 @@ impl Prepared {
         if keys.is_empty() {
             return Err(EngineError::Empty);
         }
-        let index = |epoch: u32| keys.binary_search_by_key(&epoch, |k| k.0).unwrap_or(0);
+        // Every row's epoch is a key: the partition point is its index.
+        let slot = |epoch: u32, uav: usize| -> Result<usize, EngineError> {
+            if uav >= uavs {
+                return Err(EngineError::UnknownUav { epoch, uav, uavs });
+            }
+            Ok(keys.partition_point(|k| k.0 < epoch) * uavs + uav)
+        };
         let slots = keys.len() * uavs;
         // Counting sort into (epoch, uav) buckets, stable in the input order,
         // then each bucket sorted by peer / station.
         let mut uu_b: Vec<Vec<UuRange<f64>>> = vec![Vec::new(); slots];
         for r in uu_rows {
-            uu_b[index(r.epoch) * uavs + r.uav].push(UuRange {
+            uu_b[slot(r.epoch, r.uav)?].push(UuRange {
                 peer: r.peer,
                 range_m: r.range_m,
             });
         }
         let mut ub_b: Vec<Vec<UbRange<f64>>> = vec![Vec::new(); slots];
         for r in &ds.ub {
-            let station = station_ids
-                .iter()
-                .position(|&id| id == r.station)
-                .unwrap_or(0);
-            ub_b[index(r.epoch) * uavs + r.uav].push(UbRange {
+            let station =
+                station_index(&station_ids, r.station).ok_or(EngineError::UnknownStation {
+                    epoch: r.epoch,
+                    uav: r.uav,
+                    station: r.station,
+                })?;
+            ub_b[slot(r.epoch, r.uav)?].push(UbRange {
                 station,
                 range_m: r.range_m,
             });
@@ -136,7 +175,7 @@ impl Prepared {
             station_ids,
             epochs: keys
                 .into_iter()
-                .map(|(epoch, t_s)| EpochRows { epoch, t_s })
+                .map(|(epoch, t_s)| ProcessedEpoch { epoch, t_s })
                 .collect(),
             uu,
             ub,
@@ -161,6 +200,12 @@ impl Prepared {
     pub fn first_at(&self, epoch: u32) -> usize {
         self.epochs.partition_point(|e| e.epoch < epoch)
     }
+}
+
+/// The site index of dataset station `id`: its position in the site's
+/// station list (ascending id order in a valid dataset).
+fn station_index(station_ids: &[usize], id: usize) -> Option<usize> {
+    station_ids.iter().position(|&s| s == id)
 }
 
 /// Where the initial state came from.
@@ -454,5 +499,36 @@ mod tests {
         )
         .unwrap();
         assert_eq!(n, 3 * (30 - start.epoch as usize));
+    }
+
+    /// A station, reference or UAV outside the dataset is an error: the
+    /// engine no longer maps an unknown station to index 0.
+    #[test]
+    fn rows_outside_the_dataset_are_errors() {
+        let ds = simulate(Scenario::Exp1, 3, 0, 5).unwrap();
+        let mut bad = ds.clone();
+        bad.ub[3].station = 99;
+        let (epoch, uav) = (bad.ub[3].epoch, bad.ub[3].uav);
+        assert!(matches!(
+            Prepared::new(&bad, None),
+            Err(EngineError::UnknownStation { epoch: e, uav: u, station: 99 }) if (e, u) == (epoch, uav)
+        ));
+        let mut bad = ds.clone();
+        bad.site.reference = 77;
+        assert!(matches!(
+            Prepared::new(&bad, None),
+            Err(EngineError::UnknownReference(77))
+        ));
+        let mut uu = ds.uu.clone();
+        uu[0].uav = 3;
+        assert!(matches!(
+            Prepared::new(&ds, Some(&uu)),
+            Err(EngineError::UnknownUav {
+                uav: 3,
+                uavs: 3,
+                ..
+            })
+        ));
+        assert!(Prepared::new(&ds, None).is_ok());
     }
 }
