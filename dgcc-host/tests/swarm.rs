@@ -342,3 +342,47 @@ fn signed_frames_refuse_replays_of_duplicates_and_late_copies() {
     let rms = max_rms(&out, &ds, 300);
     assert!(rms.iter().all(|r| *r < 10.0), "{rms:?}");
 }
+
+/// The swarm's in-memory path and `dgcc run`'s engine share one
+/// dataset-to-node pipeline (rows, station indices, start): with the same
+/// parameters they give the same estimates, from `init.csv` and from the
+/// least-squares start.
+#[test]
+fn in_memory_swarm_equals_the_engine() {
+    use dgcc_host::engine::{self, Prepared, Start, StartSource};
+    let with_init = exp1(120);
+    let mut without_init = with_init.clone();
+    without_init.init = None;
+    for (ds, source) in [
+        (&with_init, StartSource::InitCsv),
+        (&without_init, StartSource::LeastSquares),
+    ] {
+        let prep = Prepared::new(ds, None).unwrap();
+        let start = Start::from_dataset(ds, &prep).unwrap();
+        assert_eq!(start.source, source);
+        let params = dgcc_core::Params::<f64> {
+            rate_hz: ds.meta.rate_hz,
+            ..Default::default()
+        };
+        for algorithm in [Algorithm::DgccAkf, Algorithm::DEkf] {
+            let mut want = Vec::new();
+            engine::run(&prep, algorithm, &params, &start, &mut |o| {
+                want.push((prep.epochs[o.index].epoch, o.uav, o.estimate));
+            })
+            .unwrap();
+            let cfg = SwarmConfig {
+                algorithm,
+                ..SwarmConfig::default()
+            };
+            let got = run_in_memory::<f64>(ds, &cfg).unwrap();
+            assert_eq!(got.estimates.len(), want.len());
+            assert_eq!(got.estimates[0].epoch, start.epoch);
+            for (r, (epoch, uav, e)) in got.estimates.iter().zip(&want) {
+                assert_eq!((r.epoch, r.uav), (*epoch, *uav));
+                assert_eq!(r.state, e.state);
+                assert_eq!(r.pos_std_m.to_bits(), e.pos_std_m.to_bits());
+                assert_eq!(r.pos_cov_m2, e.pos_cov_m2);
+            }
+        }
+    }
+}

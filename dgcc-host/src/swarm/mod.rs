@@ -51,18 +51,16 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use dgcc_core::wire::{self, Auth, Key, Receiver, Signer, WireDrops, WireScalar};
-use dgcc_core::{
-    Algorithm, FuseOutcome, Kinematic, Params, Real, Rejections, Site, UbRange, UpdateOutcome,
-    UpdateReport, UuRange,
-};
+use dgcc_core::{Algorithm, FuseOutcome, Kinematic, Real, Rejections, UpdateOutcome, UpdateReport};
 
 use crate::dataset::{Dataset, DatasetError};
 use crate::dispatch::{HostNode, STATIONS};
 use crate::dispatch_uavs;
+use crate::engine::{EngineError, ProcessedEpoch};
 
 pub use cli::{Scalar, SwarmArgs, drops_table, run_cli, timing_table};
 pub use link::{Fate, LinkModel};
-use plan::{EpochRows, Plan};
+use plan::{Plan, Rows};
 
 /// How to run a swarm.
 #[derive(Clone, Debug)]
@@ -94,10 +92,10 @@ impl Default for SwarmConfig {
 pub enum SwarmError {
     #[error(transparent)]
     Dataset(#[from] DatasetError),
-    #[error("cannot start the filters: {0}")]
-    Init(String),
-    #[error("{0} UAVs: the host's filters serve 1 to {max}", max = crate::dispatch::MAX_UAVS)]
-    TooManyUavs(usize),
+    /// The dataset cannot be cut into the nodes' rows and start (the
+    /// engine's error: the same as `dgcc run`'s).
+    #[error(transparent)]
+    Engine(#[from] EngineError),
     #[error("{0} does not fuse: a swarm over the wire needs a cooperative algorithm")]
     NotCooperative(&'static str),
     #[error("bad swarm configuration: {0}")]
@@ -243,8 +241,8 @@ pub fn run_swarm<T: WireScalar + Send>(
 ) -> Result<SwarmOutput, SwarmError> {
     check(ds, cfg)?;
     let plan = Plan::new(ds)?;
-    let uavs = plan.uavs;
-    dispatch_uavs!(uavs, T, framed(&plan, cfg); else Err(SwarmError::TooManyUavs(uavs)))
+    let uavs = plan.uavs();
+    dispatch_uavs!(uavs, T, framed(&plan, cfg); else Err(EngineError::Uavs(uavs).into()))
 }
 
 /// The reference path: the nodes of [`run_swarm`] in one thread, messages
@@ -256,8 +254,8 @@ pub fn run_in_memory<T: WireScalar + Send>(
 ) -> Result<SwarmOutput, SwarmError> {
     check(ds, cfg)?;
     let plan = Plan::new(ds)?;
-    let uavs = plan.uavs;
-    dispatch_uavs!(uavs, T, memory(&plan, cfg); else Err(SwarmError::TooManyUavs(uavs)))
+    let uavs = plan.uavs();
+    dispatch_uavs!(uavs, T, memory(&plan, cfg); else Err(EngineError::Uavs(uavs).into()))
 }
 
 fn check(ds: &Dataset, cfg: &SwarmConfig) -> Result<(), SwarmError> {
@@ -274,63 +272,6 @@ fn check(ds: &Dataset, cfg: &SwarmConfig) -> Result<(), SwarmError> {
         return Err(SwarmError::Config("a wrong key needs a swarm key".into()));
     }
     Ok(())
-}
-
-/// A node's rows in its own scalar type.
-type Rows<T> = Vec<(Vec<UuRange<T>>, Vec<UbRange<T>>)>;
-
-fn convert<T: Real>(rows: &[EpochRows]) -> Rows<T> {
-    rows.iter()
-        .map(|r| {
-            (
-                r.uu.iter()
-                    .map(|u| UuRange {
-                        peer: u.peer,
-                        range_m: T::lit(u.range_m),
-                    })
-                    .collect(),
-                r.ub.iter()
-                    .map(|b| UbRange {
-                        station: b.station,
-                        range_m: T::lit(b.range_m),
-                    })
-                    .collect(),
-            )
-        })
-        .collect()
-}
-
-fn build_node<T: Real, const L: usize, const N: usize, const M: usize>(
-    id: usize,
-    plan: &Plan,
-    algorithm: Algorithm,
-) -> Result<HostNode<T, L, N, M>, SwarmError> {
-    let err = |source| SwarmError::Filter {
-        uav: id,
-        epoch: plan.epochs[0].0,
-        source,
-    };
-    let stations: Vec<[T; 3]> = plan.stations.iter().map(|p| p.map(T::lit)).collect();
-    if stations.len() > STATIONS {
-        return Err(SwarmError::Init(format!(
-            "{} stations: the host's filters serve at most {STATIONS}",
-            stations.len()
-        )));
-    }
-    let site = Site::<T, STATIONS>::new(&stations, plan.reference).map_err(err)?;
-    let start: Vec<Kinematic<T>> = plan
-        .start
-        .iter()
-        .map(|k| Kinematic {
-            pos: k.pos.map(T::lit),
-            vel: k.vel.map(T::lit),
-        })
-        .collect();
-    let params = Params::<T> {
-        rate_hz: T::lit(plan.rate_hz),
-        ..Params::default()
-    };
-    HostNode::<T, L, N, M>::new(id, algorithm, params, site, &start).map_err(err)
 }
 
 /// The estimate row of node `node` after its epoch.
@@ -398,18 +339,18 @@ fn memory<T: WireScalar, const L: usize, const N: usize, const M: usize>(
     cfg: &SwarmConfig,
 ) -> Result<SwarmOutput, SwarmError> {
     let mut nodes = (0..L)
-        .map(|id| build_node::<T, L, N, M>(id, plan, cfg.algorithm))
+        .map(|id| plan.node::<T, L, N, M>(id, cfg.algorithm))
         .collect::<Result<Vec<_>, _>>()?;
-    let rows: Vec<Rows<T>> = plan.rows.iter().map(|r| convert(r)).collect();
+    let rows: Vec<Rows<T>> = (0..L).map(|id| plan.rows(id)).collect();
     let mut stats: Vec<NodeStats> = (0..L)
         .map(|uav| NodeStats {
             uav,
             ..NodeStats::default()
         })
         .collect();
-    let mut estimates = Vec::with_capacity(plan.epochs.len() * L);
+    let mut estimates = Vec::with_capacity(plan.epochs().len() * L);
     let mut reports = Vec::with_capacity(L);
-    for (slot, &(epoch, t_s)) in plan.epochs.iter().enumerate() {
+    for (slot, &ProcessedEpoch { epoch, t_s }) in plan.epochs().iter().enumerate() {
         let filter = |uav, source| SwarmError::Filter { uav, epoch, source };
         reports.clear();
         let mut messages = Vec::with_capacity(L);
@@ -501,7 +442,7 @@ fn node_key(cfg: &SwarmConfig, id: usize) -> Option<Key> {
 fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
     id: usize,
     mut node: HostNode<T, L, N, M>,
-    epochs: Vec<(u32, f64)>,
+    epochs: Vec<ProcessedEpoch>,
     rows: Rows<T>,
     key: Option<Key>,
     up: mpsc::Sender<Up>,
@@ -532,7 +473,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         samples: Vec::with_capacity(epochs.len()),
     };
     let mut messages = Vec::with_capacity(2 * L);
-    for (slot, &(epoch, t_s)) in epochs.iter().enumerate() {
+    for (slot, &ProcessedEpoch { epoch, t_s }) in epochs.iter().enumerate() {
         let filter = |source| SwarmError::Filter {
             uav: id,
             epoch,
@@ -621,7 +562,7 @@ struct InFlight {
 /// The medium and the clock: collects a slot's frames, applies the link,
 /// delivers what arrives by the slot's deadline.
 fn air(
-    epochs: &[(u32, f64)],
+    epochs: &[ProcessedEpoch],
     l: usize,
     link: &LinkModel,
     up: mpsc::Receiver<Up>,
@@ -630,7 +571,7 @@ fn air(
     let mut counts = vec![LinkCounts::default(); l];
     let mut pending: std::collections::BTreeMap<usize, Vec<InFlight>> = Default::default();
     let gone = || SwarmError::Thread("a node stopped".into());
-    for (slot, &(epoch, _)) in epochs.iter().enumerate() {
+    for (slot, &ProcessedEpoch { epoch, .. }) in epochs.iter().enumerate() {
         let mut frames: Vec<Option<Vec<u8>>> = vec![None; l];
         for _ in 0..l {
             match up.recv() {
@@ -695,8 +636,8 @@ fn framed<T: WireScalar + Send, const L: usize, const N: usize, const M: usize>(
     // Everything a node gets is built before its thread starts and moved in.
     let mut inputs = Vec::with_capacity(L);
     for id in 0..L {
-        let node = build_node::<T, L, N, M>(id, plan, cfg.algorithm)?;
-        inputs.push((node, convert::<T>(&plan.rows[id]), node_key(cfg, id)));
+        let node = plan.node::<T, L, N, M>(id, cfg.algorithm)?;
+        inputs.push((node, plan.rows::<T>(id), node_key(cfg, id)));
     }
     std::thread::scope(|s| {
         let (up_tx, up_rx) = mpsc::channel();
@@ -706,7 +647,7 @@ fn framed<T: WireScalar + Send, const L: usize, const N: usize, const M: usize>(
             let (down_tx, down_rx) = mpsc::channel();
             downs.push(down_tx);
             let up = up_tx.clone();
-            let epochs = plan.epochs.clone();
+            let epochs = plan.epochs().to_vec();
             let h = std::thread::Builder::new()
                 .name(format!("uav{id}"))
                 .stack_size(8 << 20)
@@ -718,7 +659,7 @@ fn framed<T: WireScalar + Send, const L: usize, const N: usize, const M: usize>(
         }
         drop(up_tx);
         let link = cfg.link;
-        let epochs = &plan.epochs;
+        let epochs = plan.epochs();
         let air = s.spawn(move || air(epochs, L, &link, up_rx, downs));
         let mut results = Vec::with_capacity(L);
         let mut first_err: Option<SwarmError> = None;
@@ -748,7 +689,7 @@ fn framed<T: WireScalar + Send, const L: usize, const N: usize, const M: usize>(
             return Err(e);
         }
         let mut out = SwarmOutput::default();
-        let n = plan.epochs.len();
+        let n = plan.epochs().len();
         out.estimates.reserve(n * L);
         for slot in 0..n {
             for r in &results {

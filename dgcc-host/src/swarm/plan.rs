@@ -1,112 +1,127 @@
 //! A dataset cut into what each node needs: its own rows per processed
 //! epoch, the site and everyone's start (spec §6a, §9).
+//!
+//! The cut is the engine's ([`Prepared`], [`Start`]): the swarm and
+//! `dgcc run` map station ids, choose the start and bucket the rows the
+//! same way, so a perfect-link swarm and [`crate::engine::run`] process the
+//! same epochs with the same rows.
 
-use dgcc_core::{Kinematic, UbRange, UuRange};
+use dgcc_core::{Algorithm, Kinematic, Params, Real, Site, UbRange, UuRange};
 
-use crate::dataset::{Dataset, least_squares_init};
+use crate::dataset::Dataset;
+use crate::dispatch::{HostNode, STATIONS};
+use crate::engine::{EngineError, Prepared, ProcessedEpoch, Start};
 
 use super::SwarmError;
 
-/// One UAV's ranges of one processed epoch (f64, station ids as core indices).
-#[derive(Clone, Debug, Default)]
-pub(crate) struct EpochRows {
-    pub uu: Vec<UuRange<f64>>,
-    pub ub: Vec<UbRange<f64>>,
-}
+/// One node's rows in its own scalar type: per processed epoch of the plan,
+/// its U-U and U-B ranges (metres; peers ascending, stations as ascending
+/// site indices).
+pub(crate) type Rows<T> = Vec<(Vec<UuRange<T>>, Vec<UbRange<T>>)>;
 
-/// The swarm's schedule.
+/// The swarm's schedule: the prepared dataset from its start on.
 #[derive(Clone, Debug)]
 pub(crate) struct Plan {
-    pub uavs: usize,
-    pub rate_hz: f64,
-    /// Station positions in core index order (ascending dataset id).
-    pub stations: Vec<[f64; 3]>,
-    /// Core index of the reference station.
-    pub reference: usize,
+    /// The dataset's rows, bucketed per processed epoch and UAV.
+    pub prep: Prepared,
     /// Everyone's state at the first processed epoch.
-    pub start: Vec<Kinematic<f64>>,
-    /// Processed epochs (ascending) and their times.
-    pub epochs: Vec<(u32, f64)>,
-    /// `rows[uav][slot]`.
-    pub rows: Vec<Vec<EpochRows>>,
+    pub start: Start,
+    /// Index into `prep.epochs` of the first processed epoch (the start's).
+    pub first: usize,
+    /// The dataset's rate, Hz.
+    pub rate_hz: f64,
 }
 
 impl Plan {
-    /// The plan of `ds`: with `init.csv` the filters start at the first epoch
-    /// having a row, without it at the least-squares start (spec §9). Epochs
-    /// without any row are not processed (spec §6a).
+    /// The plan of `ds`, which must be valid (docs/formats.md): with
+    /// `init.csv` the filters start at the first epoch having a row, without
+    /// it at the least-squares start (spec §9) ([`Start::from_dataset`]).
+    /// Epochs without any row are not processed (spec §6a).
     pub fn new(ds: &Dataset) -> Result<Self, SwarmError> {
         ds.validate()?;
-        let uavs = ds.meta.uavs;
-        let (start, first) = match &ds.init {
-            Some(init) => (init.clone(), 0u32),
-            None => {
-                let fix = least_squares_init(ds).map_err(|e| SwarmError::Init(e.to_string()))?;
-                (fix.states, fix.epoch)
-            }
-        };
-        let ids: Vec<usize> = ds.site.stations.iter().map(|s| s.id).collect();
-        let index = |id: usize| ids.binary_search(&id).ok();
-        let reference = index(ds.site.reference)
-            .ok_or_else(|| SwarmError::Init("reference station is not in the site".into()))?;
-        let stations = ds.site.stations.iter().map(|s| s.enu).collect();
-
-        let mut epochs: Vec<(u32, f64)> = Vec::new();
-        let mut rows: Vec<Vec<EpochRows>> = vec![Vec::new(); uavs];
-        let mut slot_of = |epoch: u32, t_s: f64, rows: &mut Vec<Vec<EpochRows>>| -> usize {
-            if epochs.last().is_none_or(|&(e, _)| e < epoch) {
-                epochs.push((epoch, t_s));
-                for r in rows.iter_mut() {
-                    r.push(EpochRows::default());
-                }
-            }
-            // Rows of one file are sorted by epoch; the two files are merged below.
-            epochs.len() - 1
-        };
-        // Merge ub and uu by epoch (both sorted by epoch).
-        let (mut i, mut j) = (0, 0);
-        let (ub, uu) = (&ds.ub, &ds.uu);
-        while i < ub.len() || j < uu.len() {
-            let take_ub = j >= uu.len() || (i < ub.len() && ub[i].epoch <= uu[j].epoch);
-            if take_ub {
-                let r = &ub[i];
-                i += 1;
-                if r.epoch < first {
-                    continue;
-                }
-                let s = slot_of(r.epoch, r.t_s, &mut rows);
-                let station = index(r.station)
-                    .ok_or_else(|| SwarmError::Init(format!("unknown station {}", r.station)))?;
-                rows[r.uav][s].ub.push(UbRange {
-                    station,
-                    range_m: r.range_m,
-                });
-            } else {
-                let r = &uu[j];
-                j += 1;
-                if r.epoch < first {
-                    continue;
-                }
-                let s = slot_of(r.epoch, r.t_s, &mut rows);
-                rows[r.uav][s].uu.push(UuRange {
-                    peer: r.peer,
-                    range_m: r.range_m,
-                });
-            }
-        }
-        if epochs.is_empty() {
-            return Err(SwarmError::Init(
-                "the dataset has no rows to process".into(),
-            ));
+        let prep = Prepared::new(ds, None)?;
+        let start = Start::from_dataset(ds, &prep)?;
+        let first = prep.first_at(start.epoch);
+        if first == prep.epochs.len() {
+            return Err(EngineError::Empty.into());
         }
         Ok(Plan {
-            uavs,
-            rate_hz: ds.meta.rate_hz,
-            stations,
-            reference,
+            prep,
             start,
-            epochs,
-            rows,
+            first,
+            rate_hz: ds.meta.rate_hz,
         })
+    }
+
+    /// UAV count `L`.
+    pub fn uavs(&self) -> usize {
+        self.prep.uavs
+    }
+
+    /// The processed epochs, ascending (never empty).
+    pub fn epochs(&self) -> &[ProcessedEpoch] {
+        &self.prep.epochs[self.first..]
+    }
+
+    /// UAV `uav`'s rows of every processed epoch, in scalar type `T`.
+    pub fn rows<T: Real>(&self, uav: usize) -> Rows<T> {
+        (self.first..self.prep.epochs.len())
+            .map(|e| {
+                (
+                    self.prep
+                        .uu(e, uav)
+                        .iter()
+                        .map(|u| UuRange {
+                            peer: u.peer,
+                            range_m: T::lit(u.range_m),
+                        })
+                        .collect(),
+                    self.prep
+                        .ub(e, uav)
+                        .iter()
+                        .map(|b| UbRange {
+                            station: b.station,
+                            range_m: T::lit(b.range_m),
+                        })
+                        .collect(),
+                )
+            })
+            .collect()
+    }
+
+    /// Node `id`'s filter in scalar type `T`: the site, the start and the
+    /// default parameters at the dataset's rate.
+    pub fn node<T: Real, const L: usize, const N: usize, const M: usize>(
+        &self,
+        id: usize,
+        algorithm: Algorithm,
+    ) -> Result<HostNode<T, L, N, M>, SwarmError> {
+        let err = |source| SwarmError::Filter {
+            uav: id,
+            epoch: self.epochs()[0].epoch,
+            source,
+        };
+        let stations: Vec<[T; 3]> = self
+            .prep
+            .site
+            .positions()
+            .iter()
+            .map(|p| p.map(T::lit))
+            .collect();
+        let site = Site::<T, STATIONS>::new(&stations, self.prep.site.reference()).map_err(err)?;
+        let start: Vec<Kinematic<T>> = self
+            .start
+            .states
+            .iter()
+            .map(|k| Kinematic {
+                pos: k.pos.map(T::lit),
+                vel: k.vel.map(T::lit),
+            })
+            .collect();
+        let params = Params::<T> {
+            rate_hz: T::lit(self.rate_hz),
+            ..Params::default()
+        };
+        HostNode::<T, L, N, M>::new(id, algorithm, params, site, &start).map_err(err)
     }
 }
