@@ -51,6 +51,14 @@
 //! [`LinkCounts`]), `timing` ([`Timing`]), `output` ([`EstimateRow`],
 //! [`SwarmOutput`]), `csv` (`estimates.csv`, `drops.csv`), `accuracy`
 //! ([`rms3d_per_uav`]), `cli` (`dgcc swarm`).
+//!
+//! [`HostNode`]: crate::dispatch::HostNode
+//! [`wire::Receiver`]: dgcc_core::wire::Receiver
+//! [`wire::Signer`]: dgcc_core::wire::Signer
+//! [`wire::encode`]: dgcc_core::wire::encode
+//! [`wire::Signer::encode`]: dgcc_core::wire::Signer::encode
+//! [`wire::WireError::Stale`]: dgcc_core::wire::WireError::Stale
+//! [`wire::WireDrops`]: dgcc_core::wire::WireDrops
 
 mod accuracy;
 mod air;
