@@ -15,8 +15,8 @@ use dgcc_host::dataset::Period;
 use dgcc_host::engine::{Prepared, Start};
 use dgcc_host::montecarlo::scenario_task;
 use dgcc_host::montecarlo::{self, Candidate, Grid, McOptions, Task, cells, eval_periods};
-use dgcc_host::sim::observe::{Scenario, SimConfig, simulate_on_truth};
 use dgcc_host::sim::trajectory::{self, RoutePlan};
+use dgcc_host::sim::{Scenario, SimConfig, simulate_on_truth};
 use dgcc_host::{turns, verdict};
 
 fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Candidate {

@@ -354,7 +354,7 @@ fn run_coop<const L: usize, const N: usize, const M: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::observe::{Scenario, simulate};
+    use crate::sim::{Scenario, simulate};
     use dgcc_core::Node;
 
     type N3 = dgcc_core::Node<f64, 3, 18, STATIONS, 9>;

@@ -349,7 +349,7 @@ pub fn faults_md(families: &[FamilyTable<'_>], runs: usize, epochs: u32) -> Stri
             }
         }
         let paper_here =
-            |u: Option<usize>| f.name == "exp1-faults" && u == Some(crate::sim::observe::FAULT_UAV);
+            |u: Option<usize>| f.name == "exp1-faults" && u == Some(crate::sim::FAULT_UAV);
         for algo in algos {
             let _ = write!(s, "| {algo} |");
             for (u, p) in &cols {

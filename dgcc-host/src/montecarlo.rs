@@ -20,8 +20,8 @@ use rayon::prelude::*;
 use crate::consistency::{NeesAcc, nees3};
 use crate::dataset::{Dataset, Period};
 use crate::engine::{self, Output, Prepared, Start};
-use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_on_truth};
 use crate::sim::trajectory;
+use crate::sim::{Scenario, SimConfig, Twin, simulate_on_truth};
 use crate::stats::{self, BcaConfig, EffectLabel};
 use crate::turns;
 

@@ -15,7 +15,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::montecarlo::{Acc, SummaryRow, Task};
-use crate::sim::observe::{CONCURRENT_WINDOW, UB_FAULT_WINDOW, UU_FAULT_WINDOW};
+use crate::sim::{CONCURRENT_WINDOW, UB_FAULT_WINDOW, UU_FAULT_WINDOW};
 
 /// One point of the sweep: a parameter value and one period's outcome.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use dgcc_host::dataset::write_dataset;
-use dgcc_host::sim::observe::{Scenario, SimConfig, Twin, simulate_with};
+use dgcc_host::sim::{Scenario, SimConfig, Twin, simulate_with};
 
 fn dgcc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_dgcc"))

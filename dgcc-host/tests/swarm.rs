@@ -3,7 +3,7 @@
 
 use dgcc_core::Algorithm;
 use dgcc_host::dataset::Dataset;
-use dgcc_host::sim::observe::{Scenario, simulate};
+use dgcc_host::sim::{Scenario, simulate};
 use dgcc_host::swarm::{
     EstimateRow, LinkModel, NodeStats, SwarmConfig, SwarmError, SwarmOutput, rms3d_per_uav,
     run_in_memory, run_swarm,

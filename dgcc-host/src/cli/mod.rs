@@ -41,10 +41,10 @@ use crate::montecarlo::{
     self, Candidate, Grid, McOptions, SummaryRow, Task, cells, eval_periods, scenario_task,
 };
 use crate::report::{self, sweep_md, timing_md};
-use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_with};
 use crate::sim::replay::redraw_all;
 use crate::sim::trajectory::{self, Route, RoutePlan};
 use crate::sim::visibility::{self, Visibility};
+use crate::sim::{Scenario, SimConfig, Twin, simulate_with};
 use crate::{turns, verdict};
 
 /// DGCC-AKF host harness: simulate the paper's scenarios, run the eight

@@ -2,7 +2,7 @@
 //! (`dataset::Fault`, the data a dataset carries in `[[fault]]`) adds to one
 //! range row, drawn from the fault streams of [`super::rng`].
 //!
-//! The simulator ([`super::observe`]) and the replay's Monte Carlo redraw
+//! The simulator ([`super::rows`]) and the replay's Monte Carlo redraw
 //! ([`super::replay`]) both inject through [`FaultDraws::error`], so a redraw
 //! with a dataset's seed and run reproduces the simulator's faulted rows
 //! bit for bit. Every kind has its own streams, apart from the nominal

@@ -1,21 +1,36 @@
 //! Simulation of the paper's evaluation protocol (spec §9): the six-station
-//! site ([`site`]), the three fixed-wing routes ([`trajectory`]), the range
-//! observations of the scenarios with fault injection and Monte Carlo noise
-//! ([`observe`], the faults' errors in [`fault`]), the semi-physical replay
-//! with its Monte Carlo redraw of the U-U rows ([`replay`]), and what a
-//! dataset lets the filters see per UAV-epoch ([`visibility`]).
+//! site ([`site`]), the three fixed-wing routes ([`trajectory`]), the
+//! scenarios, their twins and the dataset of one run ([`scenario`]), the
+//! fault families ([`families`]), the range rows with their Monte Carlo
+//! noise ([`rows`], the faults' errors in [`fault`]), the evaluation periods
+//! a simulated dataset names ([`periods`]), the semi-physical replay with its
+//! Monte Carlo redraw of the U-U rows ([`replay`]), and what a dataset lets
+//! the filters see per UAV-epoch ([`visibility`]).
 //!
 //! Every random draw is addressed by `(seed, run, stream, epoch, uav, link)`
 //! ([`rng`]), so a run is reproducible, independent of thread count, and run
 //! `k` of two scenarios shares the noise of the rows they have in common.
 
+pub mod families;
 pub mod fault;
-pub mod observe;
+pub mod periods;
 pub mod replay;
 pub mod rng;
+pub mod rows;
+pub mod scenario;
 pub mod site;
 pub mod trajectory;
 pub mod visibility;
+
+#[cfg(test)]
+pub(crate) mod tests;
+
+pub use families::*;
+pub use periods::{POST_CONVERGENCE_EPOCH, periods};
+pub use rows::{initial_estimate, ub_rows, uu_rows};
+pub use scenario::{
+    FRAME, FaultModel, Scenario, SimConfig, Twin, simulate, simulate_on_truth, simulate_with,
+};
 
 /// Errors of the simulator's public API.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]

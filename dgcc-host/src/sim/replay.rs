@@ -28,7 +28,7 @@
 //!   ranges to the anomaly stations (BS1 and BS2, non-reference stations
 //!   that see it steadily then);
 //! * U-U rows: every ordered pair at every epoch, simulated as in
-//!   [`super::observe`] with the U-U fault on UAV3 (uav 2) in [2500, 3000);
+//!   [`super::rows`] with the U-U fault on UAV3 (uav 2) in [2500, 3000);
 //!   they are exactly `redraw_uu(ds, truth, recording_seed, 0, &[fault])`;
 //! * periods `first-200s` (all UAVs, [0, 2000)), `ub-anomaly` (uav 0,
 //!   [1200, 1300)), `uu-fault` (uav 2, [2500, 3000));
@@ -63,10 +63,11 @@ use crate::dataset::{
 };
 
 use super::SimError;
-use super::observe::{FaultModel, SimConfig, UuNoise, initial_estimate};
 use super::rng::{Domain, Draws, MAX_ID, Stream};
+use super::rows::UuNoise;
 use super::site::{distance, paper_site};
 use super::trajectory::{self, RATE_HZ, RoutePlan, UAVS};
+use super::{FaultModel, SimConfig, initial_estimate};
 
 /// Name of the replay-style dataset.
 pub const REPLAY_NAME: &str = "replay";
@@ -355,7 +356,7 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
             name: REPLAY_NAME.into(),
             rate_hz: RATE_HZ,
             uavs: UAVS,
-            frame: super::observe::FRAME.into(),
+            frame: super::FRAME.into(),
             periods: replay_periods(cfg),
             faults,
         },
@@ -490,11 +491,11 @@ pub fn redraw_all(ds: &Dataset, seed: u64, run: u32) -> Result<Vec<UuRow>, SimEr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::observe::tests::check_invariants;
-    use crate::sim::observe::{Scenario, simulate};
     use crate::sim::site::STATIONS_ENU;
+    use crate::sim::tests::check_invariants;
     use crate::sim::trajectory::tests::{envelope, over_network};
     use crate::sim::visibility::Visibility;
+    use crate::sim::{Scenario, simulate};
     use std::collections::BTreeSet;
 
     fn replay() -> Dataset {
@@ -777,7 +778,7 @@ mod tests {
     /// not its period names, decide.
     #[test]
     fn redraw_regenerates_the_declared_faults() {
-        use crate::sim::observe::{Twin, simulate_with};
+        use crate::sim::{Twin, simulate_with};
         for sc in Scenario::FAULT_FAMILIES {
             for twin in [Twin::Faulted, Twin::NoFaults, Twin::DropFaulty] {
                 let cfg = SimConfig {

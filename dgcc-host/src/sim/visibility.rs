@@ -23,8 +23,8 @@ use std::fmt;
 use crate::dataset::{Dataset, TruthRow};
 
 use super::SimError;
-use super::observe::{Scenario, SimConfig, simulate_on_truth};
 use super::site::elevation;
+use super::{Scenario, SimConfig, simulate_on_truth};
 
 /// The elevation mask of the spec's revised route criterion and of Exp. 4, degrees.
 pub const MASK_DEG: f64 = 10.0;

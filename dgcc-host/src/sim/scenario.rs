@@ -1,0 +1,302 @@
+//! The simulated scenarios (spec §9, paper Table 2, and the fault families
+//! of spec §11), their twins and parameters, and the dataset of one Monte
+//! Carlo run of a scenario.
+//!
+//! * Exp. 1: six stations, no loss, no mask; Exp. 2 uses the site BS0-BS3;
+//!   Exp. 3 loses every row independently with `loss_prob` (0.2); Exp. 4
+//!   drops U-B rows whose UAV is below `mask_deg` (10 deg) over the
+//!   station's horizon ([`super::rows`] makes the rows).
+//! * The fault families ([`Scenario::FAULT_FAMILIES`]), each on the Exp. 1
+//!   setup: exp1-faults (the faults of spec §9), faults-ref, faults-multi and
+//!   faults-nlos ([`Scenario::faults`], in [`super::families`], says what
+//!   each injects). Their faults are data ([`Fault`]): the dataset declares
+//!   them in `[[fault]]`, and a [`Twin`] of the scenario keeps the
+//!   declaration with its status.
+//! * [`super::periods`] gives the evaluation periods the dataset names.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::dataset::{
+    CompositeFault, Dataset, FAULTS_FORMAT_VERSION, Fault, FaultStatus, Kinematic, Meta, Site,
+    TruthRow,
+};
+
+use super::SimError;
+use super::periods::periods;
+use super::rows::{initial_estimate, truth_layout, ub_rows, uu_rows};
+use super::site::{paper_site, subset};
+use super::trajectory::{self, RATE_HZ, Route, RoutePlan};
+
+/// The paper's composite fault model (spec §9); see [`CompositeFault`].
+pub type FaultModel = CompositeFault;
+
+/// Free-text frame of the simulated datasets.
+pub const FRAME: &str = "local ENU, metres, origin at the site datum below BS0 (spec section 9)";
+
+/// The simulated scenarios of spec §9 and the fault families of spec §11.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Scenario {
+    /// 6 stations, no loss, no mask.
+    Exp1,
+    /// Stations BS0-BS3 only.
+    Exp2,
+    /// 6 stations, every range row lost with probability 0.2.
+    Exp3,
+    /// 6 stations, 10 deg elevation mask on U-B rows.
+    Exp4,
+    /// Exp. 1 with the faults of spec §9 on UAV3 (uav 2).
+    Exp1Faults,
+    /// Exp. 1 with the paper's composite fault on UAV3's range to the
+    /// reference station BS0 (`f-ref`).
+    FaultsRef,
+    /// Exp. 1 with steps on two stations of UAV1 at once (`f-2st`) and the
+    /// composite U-U fault on UAV2 in another window (`f-uu`).
+    FaultsMulti,
+    /// Exp. 1 with a long NLOS episode on UAV2-BS5 (`f-nlos`) and a flaky
+    /// UAV1-UAV3 link in another window (`f-link`).
+    FaultsNlos,
+}
+
+impl Scenario {
+    /// Every scenario: the paper's, then the other fault families.
+    pub const ALL: [Scenario; 8] = [
+        Scenario::Exp1,
+        Scenario::Exp2,
+        Scenario::Exp3,
+        Scenario::Exp4,
+        Scenario::Exp1Faults,
+        Scenario::FaultsRef,
+        Scenario::FaultsMulti,
+        Scenario::FaultsNlos,
+    ];
+
+    /// The scenarios with faults (spec §11), each with its twins.
+    pub const FAULT_FAMILIES: [Scenario; 4] = [
+        Scenario::Exp1Faults,
+        Scenario::FaultsRef,
+        Scenario::FaultsMulti,
+        Scenario::FaultsNlos,
+    ];
+
+    /// The dataset name: `exp1`, `exp2`, `exp3`, `exp4`, `exp1-faults`,
+    /// `faults-ref`, `faults-multi` or `faults-nlos` (stable).
+    pub fn name(self) -> &'static str {
+        match self {
+            Scenario::Exp1 => "exp1",
+            Scenario::Exp2 => "exp2",
+            Scenario::Exp3 => "exp3",
+            Scenario::Exp4 => "exp4",
+            Scenario::Exp1Faults => "exp1-faults",
+            Scenario::FaultsRef => "faults-ref",
+            Scenario::FaultsMulti => "faults-multi",
+            Scenario::FaultsNlos => "faults-nlos",
+        }
+    }
+
+    /// The scenario called `name` (exactly as [`Scenario::name`] spells it).
+    pub fn from_name(name: &str) -> Result<Self, SimError> {
+        Self::ALL
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| SimError::UnknownScenario(name.to_owned()))
+    }
+
+    /// The scenario's site: all six stations, or BS0-BS3 for Exp. 2.
+    pub fn site(self) -> Site {
+        let full = paper_site();
+        match self {
+            Scenario::Exp2 => subset(&full, &[0, 1, 2, 3]).unwrap_or(full),
+            _ => full,
+        }
+    }
+
+    /// Whether rows are lost at random (Exp. 3).
+    pub fn has_loss(self) -> bool {
+        self == Scenario::Exp3
+    }
+
+    /// Whether the elevation mask applies to U-B rows (Exp. 4).
+    pub fn has_mask(self) -> bool {
+        self == Scenario::Exp4
+    }
+
+    /// Whether the scenario injects faults (one of [`Scenario::FAULT_FAMILIES`]).
+    pub fn is_fault_family(self) -> bool {
+        Self::FAULT_FAMILIES.contains(&self)
+    }
+}
+
+impl fmt::Display for Scenario {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Scenario {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, SimError> {
+        Self::from_name(s)
+    }
+}
+
+/// Which version of a fault scenario to simulate (spec §11): the same
+/// trajectories and noise draws in all three (common random numbers). On a
+/// scenario without faults the three are the same dataset.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Twin {
+    /// The scenario with its faults (their status `injected`).
+    #[default]
+    Faulted,
+    /// The fault-free twin: no fault is added to any row; the dataset still
+    /// declares the faults, with status `absent`.
+    NoFaults,
+    /// Clairvoyant exclusion: the faulted data with exactly the faulty rows
+    /// removed (the rows a fault adds an error to: every targeted row inside
+    /// its windows, except the good blocks of a flaky fault); every other row
+    /// as faulted. The dataset declares the faults with status `dropped`.
+    DropFaulty,
+}
+
+impl Twin {
+    /// The status the dataset gives its declared faults.
+    pub fn status(self) -> FaultStatus {
+        match self {
+            Twin::Faulted => FaultStatus::Injected,
+            Twin::NoFaults => FaultStatus::Absent,
+            Twin::DropFaulty => FaultStatus::Dropped,
+        }
+    }
+}
+
+/// Noise, loss, mask, fault and initial-error parameters; `Default` is the spec's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimConfig {
+    /// U-B per-link range noise std, metres (2.0).
+    pub sigma_ub_m: f64,
+    /// U-U per-link range noise std, metres (1.5).
+    pub sigma_uu_m: f64,
+    /// Exp. 3 probability that a range row is lost (0.2).
+    pub loss_prob: f64,
+    /// Exp. 4 elevation mask, degrees (10).
+    pub mask_deg: f64,
+    /// The composite fault model of exp1-faults, faults-ref and
+    /// faults-multi's U-U fault (the paper's, spec §9).
+    pub fault: FaultModel,
+    /// Initial position error std per axis, metres (10).
+    pub sigma_p0_m: f64,
+    /// Initial velocity error std per axis, m/s (5).
+    pub sigma_v0_mps: f64,
+    /// Faulted data, its fault-free twin, or its clairvoyant twin.
+    pub twin: Twin,
+    /// The route [`simulate_with`] flies (default [`Route::Paper`]).
+    pub route: Route,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            sigma_ub_m: 2.0,
+            sigma_uu_m: 1.5,
+            loss_prob: 0.2,
+            mask_deg: 10.0,
+            fault: FaultModel::default(),
+            sigma_p0_m: 10.0,
+            sigma_v0_mps: 5.0,
+            twin: Twin::Faulted,
+            route: Route::Paper,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks every value's domain.
+    pub fn check(&self) -> Result<(), SimError> {
+        let std_ok = |s: f64| s.is_finite() && s >= 0.0;
+        if !(std_ok(self.sigma_ub_m)
+            && std_ok(self.sigma_uu_m)
+            && std_ok(self.sigma_p0_m)
+            && std_ok(self.sigma_v0_mps))
+        {
+            return Err(SimError::BadParameter(
+                "a noise std is negative or not finite".into(),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.loss_prob) {
+            return Err(SimError::BadParameter("loss_prob outside [0, 1]".into()));
+        }
+        if !(-90.0..=90.0).contains(&self.mask_deg) {
+            return Err(SimError::BadParameter("mask_deg outside [-90, 90]".into()));
+        }
+        self.fault.check()
+    }
+}
+
+/// Monte Carlo run `run` of `scenario` with the spec's parameters over
+/// `epochs` epochs (spec §9 wants at least 4000; [`trajectory::DEFAULT_EPOCHS`]
+/// is 4200) of the paper route ([`RoutePlan::paper`]): name = scenario name, 10 Hz, 3 UAVs,
+/// `t_s = epoch / 10`, with `init` and `truth`.
+///
+/// Errors: `epochs` outside `1..=MAX_EPOCHS`.
+pub fn simulate(scenario: Scenario, seed: u64, run: u32, epochs: u32) -> Result<Dataset, SimError> {
+    simulate_with(&SimConfig::default(), scenario, seed, run, epochs)
+}
+
+/// [`simulate`] with explicit parameters, on the route `cfg.route`.
+pub fn simulate_with(
+    cfg: &SimConfig,
+    scenario: Scenario,
+    seed: u64,
+    run: u32,
+    epochs: u32,
+) -> Result<Dataset, SimError> {
+    let truth = trajectory::generate(&RoutePlan::of(cfg.route), epochs)?;
+    simulate_on_truth(cfg, scenario, truth, seed, run)
+}
+
+/// [`simulate_with`] on a given truth (laid out as [`trajectory::generate`]
+/// makes it, at [`RATE_HZ`]); lets a Monte Carlo driver generate the
+/// trajectory once and share it between runs. The dataset declares the
+/// scenario's faults (`[[fault]]`, format version 2; none: version 1) with
+/// the status of `cfg.twin`: the same declaration in the three twins, so a
+/// twin says what it is a twin of.
+pub fn simulate_on_truth(
+    cfg: &SimConfig,
+    scenario: Scenario,
+    truth: Vec<TruthRow>,
+    seed: u64,
+    run: u32,
+) -> Result<Dataset, SimError> {
+    let (epochs, uavs) = truth_layout(&truth)?;
+    let site = scenario.site();
+    let ub = ub_rows(cfg, scenario, &truth, &site, seed, run)?;
+    let uu = uu_rows(cfg, scenario, &truth, seed, run)?;
+    let truth0: Vec<Kinematic> = truth[..uavs].iter().map(|r| r.state).collect();
+    let init = initial_estimate(cfg, &truth0, seed, run);
+    let status = cfg.twin.status();
+    let faults: Vec<Fault> = scenario
+        .faults(cfg.fault)
+        .into_iter()
+        .map(|f| Fault { status, ..f })
+        .collect();
+    Ok(Dataset {
+        meta: Meta {
+            format_version: if faults.is_empty() {
+                1
+            } else {
+                FAULTS_FORMAT_VERSION
+            },
+            name: scenario.name().into(),
+            rate_hz: RATE_HZ,
+            uavs,
+            frame: FRAME.into(),
+            periods: periods(scenario, epochs),
+            faults,
+        },
+        site,
+        ub,
+        uu,
+        init: Some(init),
+        truth: Some(truth),
+    })
+}
