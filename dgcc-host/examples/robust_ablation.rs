@@ -11,7 +11,7 @@
 //! printing the mean of RMS3D(t) per period for UAV 3 and for all UAVs.
 
 use dgcc_core::{Algorithm, Params, RobustParams};
-use dgcc_host::dataset::Period;
+use dgcc_host::dataset::{Period, PeriodName};
 use dgcc_host::engine::{Prepared, Start};
 use dgcc_host::montecarlo::scenario_task;
 use dgcc_host::montecarlo::{self, Candidate, Grid, McOptions, Task, cells, eval_periods};
@@ -191,7 +191,7 @@ fn families(runs: u32) -> Result<(), dgcc_host::Error> {
         let task = scenario_task(sc, &truth, 1, SimConfig::default(), family_variants())?;
         let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, None)?;
         let rows = montecarlo::summarise(&task, &accs[0], "dgcc-akf", 1)?;
-        let mut periods: Vec<String> = Vec::new();
+        let mut periods: Vec<PeriodName> = Vec::new();
         for r in &rows {
             if !periods.contains(&r.period)
                 && r.period != turns::TURN
@@ -206,7 +206,8 @@ fn families(runs: u32) -> Result<(), dgcc_host::Error> {
                 "\nMean RMS3D(t), m, {}:\n",
                 uav.map_or("UAVs pooled".into(), |u| format!("UAV{}", u + 1))
             );
-            println!("| variant | {} |", periods.join(" | "));
+            let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
+            println!("| variant | {} |", names.join(" | "));
             println!("|---|{}", "---|".repeat(periods.len()));
             for v in &task.variants {
                 let cells: Vec<String> = periods
@@ -258,7 +259,7 @@ fn main() -> Result<(), dgcc_host::Error> {
     };
     let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, None)?;
     let rows = montecarlo::summarise(&task, &accs[0], "dgcc-akf", 1)?;
-    let mut periods: Vec<String> = Vec::new();
+    let mut periods: Vec<PeriodName> = Vec::new();
     for r in &rows {
         if !periods.contains(&r.period) {
             periods.push(r.period.clone());
@@ -275,7 +276,8 @@ fn main() -> Result<(), dgcc_host::Error> {
             task.name,
             uav.map_or("all".into(), |u| u.to_string())
         );
-        println!("| variant | {} |", periods.join(" | "));
+        let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
+        println!("| variant | {} |", names.join(" | "));
         println!("|---|{}", "---|".repeat(periods.len()));
         for v in &task.variants {
             let cells: Vec<String> = periods

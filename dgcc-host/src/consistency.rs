@@ -12,6 +12,7 @@
 
 use std::fmt::Write as _;
 
+use crate::dataset::PeriodName;
 use crate::montecarlo::{Acc, Task};
 use crate::stats::{CHI2_95_3DOF, StatsError, anees_band_3dof};
 
@@ -134,7 +135,7 @@ pub struct ConsistencyRow {
     /// `None`: pooled over every UAV (`all`).
     pub uav: Option<usize>,
     /// Period name.
-    pub period: String,
+    pub period: PeriodName,
     /// ANEES (`None`: no defined NEES).
     pub anees: Option<f64>,
     /// The 95 % band for the number of runs.
@@ -202,9 +203,9 @@ pub fn consistency_csv(rows: &[ConsistencyRow]) -> String {
 /// per-UAV periods and the pooled cells of every-UAV periods, in row order.
 fn md_columns(
     rows: &[ConsistencyRow],
-    per_uav_period: &dyn Fn(&str) -> bool,
-) -> Vec<(Option<usize>, String)> {
-    let mut cols: Vec<(Option<usize>, String)> = Vec::new();
+    per_uav_period: &dyn Fn(&PeriodName) -> bool,
+) -> Vec<(Option<usize>, PeriodName)> {
+    let mut cols: Vec<(Option<usize>, PeriodName)> = Vec::new();
     for r in rows {
         let keep = match r.uav {
             None => true,
@@ -219,7 +220,7 @@ fn md_columns(
 }
 
 /// The column label of a cell: `uu-fault, UAV3` or `all, 3 UAVs pooled`.
-pub fn cell_label(uav: Option<usize>, period: &str) -> String {
+pub fn cell_label(uav: Option<usize>, period: &PeriodName) -> String {
     match uav {
         Some(u) => format!("{period}, UAV{}", u + 1),
         None => format!("{period}, UAVs pooled"),
@@ -240,18 +241,18 @@ pub fn consistency_md(per_scenario: &[(&str, &[ConsistencyRow])], runs: usize) -
     );
     for (name, rows) in per_scenario {
         let Some(first) = rows.first() else { continue };
-        let per_uav: Vec<&str> = rows
+        let per_uav: Vec<&PeriodName> = rows
             .iter()
             .filter(|r| r.uav.is_some())
-            .map(|r| r.period.as_str())
+            .map(|r| &r.period)
             .collect();
-        let pooled: Vec<&str> = rows
+        let pooled: Vec<&PeriodName> = rows
             .iter()
             .filter(|r| r.uav.is_none())
-            .map(|r| r.period.as_str())
+            .map(|r| &r.period)
             .collect();
         // A period with a pooled cell is an every-UAV period.
-        let per_uav_period = |p: &str| per_uav.contains(&p) && !pooled.contains(&p);
+        let per_uav_period = |p: &PeriodName| per_uav.contains(&p) && !pooled.contains(&p);
         let cols = md_columns(rows, &per_uav_period);
         let _ = write!(
             s,

@@ -12,6 +12,7 @@ use std::fmt::Write as _;
 use dgcc_core::Algorithm;
 
 use crate::consistency::cell_label;
+use crate::dataset::PeriodName;
 use crate::montecarlo::{Acc, Task};
 use crate::report::{PAPER_TABLE5, TABLE5_ALGOS};
 use crate::stats::{self, StatsError};
@@ -22,18 +23,18 @@ pub const FAULT_COST_HEADER: &str =
 
 /// Period names that are not fault windows (including the turn and
 /// straight sets of [`crate::turns`]); every other period is one.
-pub const NON_FAULT_PERIODS: [&str; 6] = [
-    "normal",
-    "all",
-    "post-convergence",
-    "first-200s",
+pub const NON_FAULT_PERIODS: [PeriodName; 6] = [
+    PeriodName::Normal,
+    PeriodName::All,
+    PeriodName::PostConvergence,
+    PeriodName::First200s,
     crate::turns::TURN,
     crate::turns::STRAIGHT,
 ];
 
 /// Whether `period` names a fault window.
-pub fn is_fault_period(period: &str) -> bool {
-    !NON_FAULT_PERIODS.contains(&period)
+pub fn is_fault_period(period: &PeriodName) -> bool {
+    !NON_FAULT_PERIODS.contains(period)
 }
 
 /// Why the fault cost cannot be computed.
@@ -53,7 +54,7 @@ pub enum FaultCostError {
         /// The cell's UAV (`all` when pooled).
         uav: String,
         /// The cell's period.
-        period: String,
+        period: PeriodName,
     },
     /// The twin task has no D-EKF variant.
     #[error("the {what} has no d-ekf run")]
@@ -86,7 +87,7 @@ pub struct FaultCostRow {
     /// `None`: pooled over every UAV (`all`).
     pub uav: Option<usize>,
     /// Fault period name.
-    pub period: String,
+    pub period: PeriodName,
     /// The variant's mean 3D error in the cell, m.
     pub mean: f64,
     /// The fault-free twin's D-EKF mean 3D error in the cell, m.
@@ -217,8 +218,8 @@ pub fn fault_cost_csv(rows: &[FaultCostRow]) -> String {
 }
 
 /// The distinct (UAV, period) cells of `rows`, in row order.
-fn row_cells(rows: &[FaultCostRow]) -> Vec<(Option<usize>, String)> {
-    let mut cols: Vec<(Option<usize>, String)> = Vec::new();
+fn row_cells(rows: &[FaultCostRow]) -> Vec<(Option<usize>, PeriodName)> {
+    let mut cols: Vec<(Option<usize>, PeriodName)> = Vec::new();
     for r in rows {
         let key = (r.uav, r.period.clone());
         if !cols.contains(&key) {
@@ -256,7 +257,7 @@ pub fn fault_cost_md(family: &str, rows: &[FaultCostRow], runs: usize) -> String
         "\n|---|{}",
         cols.iter().map(|_| "---|").collect::<String>()
     );
-    let get = |algo: Option<&str>, key: &(Option<usize>, String)| {
+    let get = |algo: Option<&str>, key: &(Option<usize>, PeriodName)| {
         rows.iter()
             .find(|r| algo.is_none_or(|a| r.algo == a) && r.uav == key.0 && r.period == key.1)
     };
@@ -297,11 +298,11 @@ pub struct FamilyTable<'r> {
 
 /// The paper's Table 5 mean of `algo` in `period` (UAV3 of exp1-faults,
 /// spec §10), when the text gives one.
-fn paper_table5_mean(algo: &str, period: &str) -> Option<f64> {
+fn paper_table5_mean(algo: &str, period: &PeriodName) -> Option<f64> {
     let a = TABLE5_ALGOS.iter().position(|x| x.name() == algo)?;
     PAPER_TABLE5
         .iter()
-        .find(|(p, _)| *p == period)
+        .find(|(p, _)| p == period)
         .and_then(|(_, cells)| cells[a].mean)
 }
 
@@ -325,10 +326,11 @@ pub fn faults_md(families: &[FamilyTable<'_>], runs: usize, epochs: u32) -> Stri
                 uavs.push(r.uav);
             }
         }
-        let mut cols: Vec<(Option<usize>, String)> = Vec::new();
+        let mut cols: Vec<(Option<usize>, PeriodName)> = Vec::new();
         for r in f.summary {
             let key = (r.uav, r.period.clone());
-            let shown = r.period != "post-convergence" && r.period != "first-200s";
+            let shown =
+                r.period != PeriodName::PostConvergence && r.period != PeriodName::First200s;
             if shown && uavs.contains(&r.uav) && !cols.contains(&key) {
                 cols.push(key);
             }
@@ -552,10 +554,10 @@ mod tests {
             "ub-anomaly",
             "ref-fault",
         ] {
-            assert!(is_fault_period(p), "{p}");
+            assert!(is_fault_period(&p.into()), "{p}");
         }
         for p in NON_FAULT_PERIODS {
-            assert!(!is_fault_period(p), "{p}");
+            assert!(!is_fault_period(&p), "{p}");
         }
     }
 }

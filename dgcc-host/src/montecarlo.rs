@@ -18,7 +18,7 @@ use dgcc_core::{Algorithm, Params};
 use rayon::prelude::*;
 
 use crate::consistency::{NeesAcc, nees3};
-use crate::dataset::{Dataset, Period};
+use crate::dataset::{Dataset, Period, PeriodName};
 use crate::engine::{self, Output, Prepared, Start};
 use crate::sim::trajectory;
 use crate::sim::{Scenario, SimConfig, Twin, simulate_on_truth};
@@ -72,28 +72,16 @@ impl Grid {
 #[derive(Clone, Debug, PartialEq)]
 pub struct PeriodDef {
     /// Output name.
-    pub name: String,
+    pub name: PeriodName,
     /// `None`: every UAV.
     pub uav: Option<usize>,
     /// Indices into [`Grid::epochs`].
     pub idx: Vec<usize>,
 }
 
-/// Names of fault windows (those of every simulated fault family,
-/// `Scenario::fault_periods`): their complement is `normal`.
-pub const FAULT_PERIODS: [&str; 8] = [
-    "uu-fault",
-    "ub-fault",
-    "concurrent",
-    "f-ref",
-    "f-2st",
-    "f-uu",
-    "f-nlos",
-    "f-link",
-];
-
 /// The dataset's periods on `grid`, plus `all` (every epoch, every UAV)
-/// and, for a dataset with fault windows, `normal` (their complement for the
+/// and, for a dataset with fault windows ([`PeriodName::is_fault_window`]),
+/// `normal` (their complement for the
 /// faulted UAV) when the dataset does not name them. Empty periods are left out.
 pub fn eval_periods(periods: &[Period], grid: &Grid) -> Vec<PeriodDef> {
     let inside = |p: &Period, e: u32| p.epochs.iter().any(|w| e >= w[0] && e < w[1]);
@@ -108,10 +96,10 @@ pub fn eval_periods(periods: &[Period], grid: &Grid) -> Vec<PeriodDef> {
         })
         .filter(|p| !p.idx.is_empty() && p.uav.is_none_or(|u| u < grid.uavs))
         .collect();
-    if !periods.iter().any(|p| p.name == "normal") {
+    if !periods.iter().any(|p| p.name == PeriodName::Normal) {
         let faults: Vec<&Period> = periods
             .iter()
-            .filter(|p| FAULT_PERIODS.contains(&p.name.as_str()))
+            .filter(|p| p.name.is_fault_window())
             .collect();
         let mut uavs: Vec<Option<usize>> = faults.iter().map(|p| p.uav).collect();
         uavs.dedup();
@@ -125,16 +113,16 @@ pub fn eval_periods(periods: &[Period], grid: &Grid) -> Vec<PeriodDef> {
                 .collect();
             if !idx.is_empty() {
                 out.push(PeriodDef {
-                    name: "normal".into(),
+                    name: PeriodName::Normal,
                     uav,
                     idx,
                 });
             }
         }
     }
-    if !out.iter().any(|p| p.name == "all") {
+    if !out.iter().any(|p| p.name == PeriodName::All) {
         out.push(PeriodDef {
-            name: "all".into(),
+            name: PeriodName::All,
             uav: None,
             idx: (0..grid.epochs.len()).collect(),
         });
@@ -645,7 +633,7 @@ pub struct SummaryRow {
     /// `None`: `all`.
     pub uav: Option<usize>,
     /// Period name.
-    pub period: String,
+    pub period: PeriodName,
     /// Mean of `RMS3D(t)` over the period, m.
     pub mean: f64,
     /// P95 of `RMS3D(t)` over the period, m.
@@ -754,7 +742,13 @@ pub fn summarise(
                 .map_err(|e| format!("{} {} {}: {e}", task.variants[v].name, uav_s, period.name))?;
             let runs = &acc.per_run[c];
             let cfg = BcaConfig {
-                seed: seed ^ fnv(&[&task.name, &task.variants[v].name, &uav_s, &period.name]),
+                seed: seed
+                    ^ fnv(&[
+                        &task.name,
+                        &task.variants[v].name,
+                        &uav_s,
+                        period.name.as_str(),
+                    ]),
                 ..BcaConfig::default()
             };
             let ci95 = (runs.len() >= 2)

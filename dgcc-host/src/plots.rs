@@ -14,18 +14,19 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::dataset::PeriodName;
 use crate::montecarlo::{Acc, SummaryRow, Task};
 use crate::sim::{CONCURRENT_WINDOW, UB_FAULT_WINDOW, UU_FAULT_WINDOW};
 
 /// One point of the sweep: a parameter value and one period's outcome.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct SweepPoint {
     /// Parameter name.
     pub param: &'static str,
     /// Its value.
     pub value: f64,
     /// Period name.
-    pub period: &'static str,
+    pub period: PeriodName,
     /// Mean RMS3D(t) of UAV3 over the period, m.
     pub mean: f64,
     /// Share of epochs at the floor, U-U.
@@ -302,7 +303,12 @@ pub fn reproduce_figures(
         })?;
         // Fig. 8: grouped bars of the mean per period.
         let rows = &summaries[t];
-        let periods = ["normal", "uu-fault", "ub-fault", "concurrent"];
+        let periods = [
+            PeriodName::Normal,
+            PeriodName::UuFault,
+            PeriodName::UbFault,
+            PeriodName::Concurrent,
+        ];
         let algos: Vec<&str> = tasks[t].variants.iter().map(|v| v.name.as_str()).collect();
         render!(dir, "fig8_uav3_periods", (1600, 800), |root| {
             bars(&root, rows, &periods, &algos)
@@ -314,15 +320,15 @@ pub fn reproduce_figures(
 fn bars<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
-    periods: &[&str],
+    periods: &[PeriodName],
     algos: &[&str],
 ) -> Res
 where
     DB::ErrorType: 'static,
 {
-    let get = |a: &str, p: &str| {
+    let get = |a: &str, p: &PeriodName| {
         rows.iter()
-            .find(|r| r.algo == a && r.period == p && r.uav == Some(2))
+            .find(|r| r.algo == a && r.period == *p && r.uav == Some(2))
             .map(|r| r.mean)
     };
     let y_max = periods
@@ -394,7 +400,7 @@ fn sweep_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     points: &[SweepPoint],
     params: &[&str],
-    period: &str,
+    period: &PeriodName,
     title: &str,
     xlabel: &str,
     log_x: bool,
@@ -404,7 +410,7 @@ where
 {
     let sel: Vec<&SweepPoint> = points
         .iter()
-        .filter(|p| p.period == period && params.contains(&p.param))
+        .filter(|p| p.period == *period && params.contains(&p.param))
         .collect();
     let (xl, xh) = sel
         .iter()
@@ -481,10 +487,10 @@ where
 /// lambda_min, eta) and `sweep_sigma_qp` (sigma_qp, log x).
 pub fn sweep_figure(dir: &Path, points: &[SweepPoint]) -> Res {
     let periods = [
-        ("normal", "(a) Normal"),
-        ("uu-fault", "(b) U-U fault"),
-        ("ub-fault", "(c) U-B fault"),
-        ("concurrent", "(d) U-U + U-B concurrent"),
+        (PeriodName::Normal, "(a) Normal"),
+        (PeriodName::UuFault, "(b) U-U fault"),
+        (PeriodName::UbFault, "(c) U-B fault"),
+        (PeriodName::Concurrent, "(d) U-U + U-B concurrent"),
     ];
     let params = ["alpha", "gamma", "lambda_min", "eta"];
     render!(dir, "fig9_sensitivity", (1400, 1000), |root| {
@@ -541,7 +547,7 @@ mod tests {
                     points.push(SweepPoint {
                         param,
                         value,
-                        period,
+                        period: period.into(),
                         mean: 2.0 + i as f64 * 0.1,
                         floor_uu: Some(0.1),
                         floor_ub: Some(0.2),

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use dgcc_core::Algorithm;
 
+use crate::dataset::PeriodName;
 use crate::montecarlo::{Acc, SummaryRow, Task};
 
 /// `runs.csv` header (docs/formats.md).
@@ -186,9 +187,9 @@ pub const PAPER_TABLE4: [(&str, [PaperCell; 5]); 4] = [
 
 /// Paper Table 5 (UAV3, exp1-faults), rows normal / uu-fault / ub-fault /
 /// concurrent, columns [`TABLE5_ALGOS`]; means from spec §10.
-pub const PAPER_TABLE5: [(&str, [PaperCell; 8]); 4] = [
+pub const PAPER_TABLE5: [(PeriodName, [PaperCell; 8]); 4] = [
     (
-        "normal",
+        PeriodName::Normal,
         [
             pc(Some(3.17), 4.33, 3.26, 3.35, L),
             pc(None, 3.62, 2.75, 2.84, Some("large *+")),
@@ -201,7 +202,7 @@ pub const PAPER_TABLE5: [(&str, [PaperCell; 8]); 4] = [
         ],
     ),
     (
-        "uu-fault",
+        PeriodName::UuFault,
         [
             pc(Some(2.50), 2.90, 2.48, 2.57, Some("medium *+")),
             pc(Some(4.71), 5.58, 4.66, 4.87, L),
@@ -214,7 +215,7 @@ pub const PAPER_TABLE5: [(&str, [PaperCell; 8]); 4] = [
         ],
     ),
     (
-        "ub-fault",
+        PeriodName::UbFault,
         [
             pc(Some(5.23), 6.27, 5.20, 5.39, L),
             pc(Some(3.31), 4.02, 3.28, 3.38, L),
@@ -227,7 +228,7 @@ pub const PAPER_TABLE5: [(&str, [PaperCell; 8]); 4] = [
         ],
     ),
     (
-        "concurrent",
+        PeriodName::Concurrent,
         [
             pc(Some(6.63), 7.55, 6.44, 6.71, L),
             pc(Some(6.51), 7.94, 6.34, 6.72, L),
@@ -248,10 +249,10 @@ fn find<'a>(
     rows: &'a [SummaryRow],
     algo: &str,
     uav: Option<usize>,
-    period: &str,
+    period: &PeriodName,
 ) -> Option<&'a SummaryRow> {
     rows.iter()
-        .find(|r| r.algo == algo && r.uav == uav && r.period == period)
+        .find(|r| r.algo == algo && r.uav == uav && r.period == *period)
 }
 
 fn f2(x: f64) -> String {
@@ -266,7 +267,7 @@ fn block(
     algos: &[Algorithm],
     rows: &[SummaryRow],
     uav: Option<usize>,
-    period: &str,
+    period: &PeriodName,
     paper: Option<&[PaperCell]>,
 ) {
     let mut cells: [Vec<String>; 4] = Default::default();
@@ -349,7 +350,7 @@ pub fn table4_md(per_scenario: &[(&str, &[SummaryRow])], runs: usize, epochs: u3
                 &TABLE4_ALGOS,
                 rows,
                 None,
-                "post-convergence",
+                &PeriodName::PostConvergence,
                 Some(paper),
             );
         }
@@ -361,10 +362,10 @@ pub fn table4_md(per_scenario: &[(&str, &[SummaryRow])], runs: usize, epochs: u3
 /// and period (its d_z marks are not transcribed), columns [`TABLE5_ALGOS`].
 /// Table 7 gives every UAV in both fault windows (`dgcc run` evaluates a
 /// replay's fault windows for every UAV, as the paper does).
-pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
+pub const PAPER_REPLAY: [(usize, PeriodName, [PaperCell; 8]); 12] = [
     (
         0,
-        "all",
+        PeriodName::All,
         [
             pc(None, 20.01, 11.44, 11.48, Some("")),
             pc(None, 13.39, 7.31, 7.33, Some("")),
@@ -378,7 +379,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         0,
-        "first-200s",
+        PeriodName::First200s,
         [
             pc(None, 23.21, 13.95, 14.02, Some("")),
             pc(None, 10.44, 8.04, 8.08, Some("")),
@@ -392,7 +393,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         1,
-        "all",
+        PeriodName::All,
         [
             pc(None, 71.43, 28.45, 28.67, Some("")),
             pc(None, 62.97, 21.12, 21.48, Some("")),
@@ -406,7 +407,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         1,
-        "first-200s",
+        PeriodName::First200s,
         [
             pc(None, 103.25, 41.23, 41.53, Some("")),
             pc(None, 69.75, 30.62, 31.13, Some("")),
@@ -420,7 +421,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         2,
-        "all",
+        PeriodName::All,
         [
             pc(None, 11.92, 5.97, 5.98, Some("")),
             pc(None, 11.33, 5.10, 5.14, Some("")),
@@ -434,7 +435,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         2,
-        "first-200s",
+        PeriodName::First200s,
         [
             pc(None, 17.46, 8.51, 8.54, Some("")),
             pc(None, 13.44, 6.85, 6.90, Some("")),
@@ -448,7 +449,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         0,
-        "ub-anomaly",
+        PeriodName::UbAnomaly,
         [
             pc(None, 47.26, 22.89, 22.89, Some("")),
             pc(None, 30.88, 16.84, 17.08, Some("")),
@@ -462,7 +463,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         2,
-        "uu-fault",
+        PeriodName::UuFault,
         [
             pc(None, 3.53, 2.15, 2.15, Some("")),
             pc(None, 4.81, 3.98, 4.11, Some("")),
@@ -476,7 +477,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         1,
-        "ub-anomaly",
+        PeriodName::UbAnomaly,
         [
             pc(None, 24.59, 22.08, 22.08, Some("")),
             pc(None, 16.90, 9.05, 9.53, Some("")),
@@ -490,7 +491,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         2,
-        "ub-anomaly",
+        PeriodName::UbAnomaly,
         [
             pc(None, 5.16, 4.27, 4.27, Some("")),
             pc(None, 9.42, 6.00, 6.07, Some("")),
@@ -504,7 +505,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         0,
-        "uu-fault",
+        PeriodName::UuFault,
         [
             pc(None, 4.88, 3.94, 3.94, Some("")),
             pc(None, 4.73, 4.03, 4.10, Some("")),
@@ -518,7 +519,7 @@ pub const PAPER_REPLAY: [(usize, &str, [PaperCell; 8]); 12] = [
     ),
     (
         1,
-        "uu-fault",
+        PeriodName::UuFault,
         [
             pc(None, 3.85, 2.54, 2.54, Some("")),
             pc(None, 4.09, 3.01, 3.09, Some("")),
@@ -543,12 +544,12 @@ pub fn replay_md(rows: &[SummaryRow], runs: usize) -> String {
     header(&mut s, "UAV, period", &TABLE5_ALGOS);
     // Table 6 (all epochs, first 200 s), then Table 7 (the two fault
     // windows), each by UAV.
-    let mut entries: Vec<&(usize, &str, [PaperCell; 8])> = PAPER_REPLAY.iter().collect();
+    let mut entries: Vec<&(usize, PeriodName, [PaperCell; 8])> = PAPER_REPLAY.iter().collect();
     entries.sort_by_key(|e| {
         (
-            matches!(e.1, "ub-anomaly" | "uu-fault"),
+            matches!(e.1, PeriodName::UbAnomaly | PeriodName::UuFault),
             e.0,
-            e.1 == "uu-fault",
+            e.1 == PeriodName::UuFault,
         )
     });
     for (uav, period, paper) in entries {
@@ -574,19 +575,27 @@ pub fn table5_md(rows: &[SummaryRow], runs: usize, epochs: u32) -> String {
     );
     header(&mut s, "Period", &TABLE5_ALGOS);
     let labels = [
-        ("normal", "Normal"),
-        ("uu-fault", "U-U fault"),
-        ("ub-fault", "U-B fault"),
-        ("concurrent", "Concurrent"),
+        (PeriodName::Normal, "Normal"),
+        (PeriodName::UuFault, "U-U fault"),
+        (PeriodName::UbFault, "U-B fault"),
+        (PeriodName::Concurrent, "Concurrent"),
     ];
     for (key, label) in labels {
         let paper = PAPER_TABLE5
             .iter()
             .find(|(n, _)| *n == key)
             .map(|p| &p.1[..]);
-        block(&mut s, label, &TABLE5_ALGOS, rows, Some(2), key, paper);
+        block(&mut s, label, &TABLE5_ALGOS, rows, Some(2), &key, paper);
     }
-    block(&mut s, "All", &TABLE5_ALGOS, rows, Some(2), "all", None);
+    block(
+        &mut s,
+        "All",
+        &TABLE5_ALGOS,
+        rows,
+        Some(2),
+        &PeriodName::All,
+        None,
+    );
     let _ = writeln!(
         s,
         "\nPaper, all epochs: DGCC-AKF mean {PAPER_TABLE5_ALL_DGCC:.2} m (spec section 10)."
@@ -643,19 +652,19 @@ pub fn sweep_md(points: &[crate::plots::SweepPoint], mc: u32, epochs: u32) -> St
             .iter()
             .filter(|p| p.param == param && p.value == value)
             .collect();
-        let m = |name: &str| {
+        let m = |name: PeriodName| {
             ps.iter()
                 .find(|p| p.period == name)
                 .map_or("-".into(), |p| format!("{:.2}", p.mean))
         };
-        let all = ps.iter().find(|p| p.period == "all");
+        let all = ps.iter().find(|p| p.period == PeriodName::All);
         s.push_str(&format!(
             "| {param} | {value} | {} | {} | {} | {} | {} | {} / {} | {} / {} |\n",
-            m("normal"),
-            m("uu-fault"),
-            m("ub-fault"),
-            m("concurrent"),
-            m("all"),
+            m(PeriodName::Normal),
+            m(PeriodName::UuFault),
+            m(PeriodName::UbFault),
+            m(PeriodName::Concurrent),
+            m(PeriodName::All),
             pct(all.and_then(|p| p.floor_uu)),
             pct(all.and_then(|p| p.floor_ub)),
             l3(all.and_then(|p| p.lambda_uu)),

@@ -14,14 +14,14 @@
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 
-use crate::dataset::{Period, TruthRow};
+use crate::dataset::{Period, PeriodName, TruthRow};
 use crate::montecarlo::{Acc, Task};
 use crate::stats::{self, StatsError};
 
-/// Period name of the turn epochs.
-pub const TURN: &str = "turn";
-/// Period name of the straight-leg epochs.
-pub const STRAIGHT: &str = "straight";
+/// Period name of the turn epochs (`turn`).
+pub const TURN: PeriodName = PeriodName::Turn;
+/// Period name of the straight-leg epochs (`straight`).
+pub const STRAIGHT: PeriodName = PeriodName::Straight;
 /// Heading-rate threshold of a turn, deg/s (spec §11).
 pub const RATE_DEG_S: f64 = 1.0;
 /// Margin around a turning epoch, s (spec §11).
@@ -105,7 +105,7 @@ pub fn turn_periods(truth: &[TruthRow], uavs: usize, from_epoch: u32) -> Vec<Per
             let epochs = windows(&marks, flag, from_epoch);
             if !epochs.is_empty() {
                 out.push(Period {
-                    name: name.into(),
+                    name,
                     uav: Some(uav),
                     epochs,
                 });
@@ -123,7 +123,7 @@ pub struct TurnRow {
     /// Candidate name.
     pub algo: String,
     /// [`TURN`] or [`STRAIGHT`].
-    pub set: &'static str,
+    pub set: PeriodName,
     /// UAV-epochs in the set.
     pub uav_epochs: usize,
     /// Mean and P95 of the horizontal (east, north) RMS error, m.
@@ -269,22 +269,22 @@ mod tests {
         };
         let periods = vec![
             PeriodDef {
-                name: TURN.into(),
+                name: TURN,
                 uav: Some(0),
                 idx: vec![0, 1],
             },
             PeriodDef {
-                name: STRAIGHT.into(),
+                name: STRAIGHT,
                 uav: Some(0),
                 idx: vec![2, 3],
             },
             PeriodDef {
-                name: TURN.into(),
+                name: TURN,
                 uav: Some(1),
                 idx: vec![2, 3],
             },
             PeriodDef {
-                name: STRAIGHT.into(),
+                name: STRAIGHT,
                 uav: Some(1),
                 idx: vec![0, 1],
             },
@@ -315,13 +315,13 @@ mod tests {
         let rows = turn_rows(&task, &[acc]).unwrap();
         assert_eq!(rows.len(), 2);
         let t = &rows[0];
-        assert_eq!((t.set, t.uav_epochs), (TURN, 4));
+        assert_eq!((&t.set, t.uav_epochs), (&TURN, 4));
         assert!((t.h_mean_m - 2.5).abs() < 1e-12);
         // NumPy's linear P95 of [1, 2, 3, 4]: 3 + 0.85 = 3.85.
         assert!((t.h_p95_m - 3.85).abs() < 1e-12);
         assert!((t.mean_3d_m - 5.0).abs() < 1e-12 && (t.p95_3d_m - 7.7).abs() < 1e-12);
         let st = &rows[1];
-        assert_eq!((st.set, st.uav_epochs), (STRAIGHT, 4));
+        assert_eq!((&st.set, st.uav_epochs), (&STRAIGHT, 4));
         assert!((st.h_mean_m - 5.0).abs() < 1e-12);
         let md = turns_md("t", &rows, 2);
         assert!(

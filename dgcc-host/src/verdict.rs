@@ -11,6 +11,7 @@
 use std::fmt::Write as _;
 
 use crate::consistency::cell_label;
+use crate::dataset::PeriodName;
 use crate::montecarlo::{Acc, SummaryRow, Task};
 use crate::stats::{self, BcaConfig};
 use crate::turns;
@@ -85,7 +86,7 @@ pub struct CellVerdict {
     /// `None`: pooled over the UAVs.
     pub uav: Option<usize>,
     /// Period name.
-    pub period: String,
+    pub period: PeriodName,
     /// Its mean 3D error, m.
     pub mean_m: f64,
     /// The judgement.
@@ -108,7 +109,7 @@ pub fn cell_verdicts(
     let mut out = Vec::new();
     for (c, cell) in task.cells.iter().enumerate() {
         let period = &task.periods[cell.period].name;
-        if period == turns::TURN || period == turns::STRAIGHT {
+        if *period == turns::TURN || *period == turns::STRAIGHT {
             continue;
         }
         let entries: Vec<Entry<'_>> = task
@@ -175,16 +176,16 @@ pub fn verdict_md(scenario: &str, rows: &[CellVerdict], runs: usize) -> String {
         s.push_str("---|");
     }
     s.push('\n');
-    let mut cells: Vec<(Option<usize>, &str)> = Vec::new();
+    let mut cells: Vec<(Option<usize>, &PeriodName)> = Vec::new();
     for r in rows {
-        if !cells.contains(&(r.uav, r.period.as_str())) {
+        if !cells.contains(&(r.uav, &r.period)) {
             cells.push((r.uav, &r.period));
         }
     }
     for &(uav, period) in &cells {
         let first = rows
             .iter()
-            .find(|r| r.uav == uav && r.period == period)
+            .find(|r| r.uav == uav && r.period == *period)
             .map(|r| &r.judgement);
         let Some(j0) = first else { continue };
         let _ = write!(
@@ -197,7 +198,7 @@ pub fn verdict_md(scenario: &str, rows: &[CellVerdict], runs: usize) -> String {
         for a in &algos {
             match rows
                 .iter()
-                .find(|r| r.uav == uav && r.period == period && r.algo == *a)
+                .find(|r| r.uav == uav && r.period == *period && r.algo == *a)
             {
                 Some(r) => {
                     let j = &r.judgement;
@@ -250,7 +251,7 @@ mod tests {
                 idx: vec![0, 1],
             },
             PeriodDef {
-                name: turns::TURN.into(),
+                name: turns::TURN,
                 uav: Some(0),
                 idx: vec![0],
             },
@@ -285,10 +286,10 @@ mod tests {
         let summary: Vec<SummaryRow> = [("best", 2.0), ("near", 2.02), ("far", 2.2)]
             .iter()
             .flat_map(|&(algo, mean)| {
-                ["normal", turns::TURN].map(|period| SummaryRow {
+                [PeriodName::Normal, turns::TURN].map(|period| SummaryRow {
                     algo: algo.into(),
                     uav: Some(0),
-                    period: period.into(),
+                    period,
                     mean,
                     p95: mean,
                     ci95: None,
@@ -300,7 +301,7 @@ mod tests {
         assert_eq!(out.len(), 2);
         assert!(
             out.iter()
-                .all(|r| r.period == "normal" && r.judgement.best == "best")
+                .all(|r| r.period == PeriodName::Normal && r.judgement.best == "best")
         );
         assert!(out[0].judgement.within && (out[0].judgement.ratio - 1.01).abs() < 1e-12);
         assert!(!out[1].judgement.within);

@@ -40,7 +40,7 @@ fn committed_fixtures_read_back_as_generated() {
         .meta
         .periods
         .iter()
-        .find(|p| p.name == "uu-fault")
+        .find(|p| p.name.as_str() == "uu-fault")
         .unwrap();
     assert_eq!(
         (fault.uav, fault.epochs.clone()),

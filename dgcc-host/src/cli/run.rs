@@ -45,13 +45,13 @@ pub struct RunArgs {
 /// fault windows for every UAV, not only the faulted one (the dataset's
 /// `[[fault]]` entries, not its periods, say whose rows the U-U redraw faults).
 pub(super) fn replay_evaluation_periods(periods: &[Period]) -> Vec<Period> {
-    if !periods.iter().any(|p| p.name == "first-200s") {
+    if !periods.iter().any(|p| p.name == PeriodName::First200s) {
         return periods.to_vec();
     }
     periods
         .iter()
-        .map(|p| match p.name.as_str() {
-            "ub-anomaly" | "uu-fault" => Period {
+        .map(|p| match p.name {
+            PeriodName::UbAnomaly | PeriodName::UuFault => Period {
                 uav: None,
                 ..p.clone()
             },
@@ -170,7 +170,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
             .meta
             .periods
             .iter()
-            .any(|p| p.name == "uu-fault" || p.name == "concurrent")
+            .any(|p| matches!(p.name, PeriodName::UuFault | PeriodName::Concurrent))
     {
         eprintln!(
             "dgcc: warning: {} has fault periods but declares no [[fault]]: the U-U redraw injects no fault \
@@ -262,7 +262,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
         println!("{md}");
         written.extend(["fault_cost.csv", "fault_cost.md"]);
     }
-    if task.periods.iter().any(|p| p.name == "first-200s") {
+    if task.periods.iter().any(|p| p.name == PeriodName::First200s) {
         // A replay in the paper's sense: its Tables 6 and 7 beside ours.
         let md = report::replay_md(&rows, a.mc as usize);
         write_file(&a.out.join("tables.md"), &md)?;

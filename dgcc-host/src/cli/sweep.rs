@@ -107,7 +107,13 @@ pub(super) fn cmd_sweep(a: &SweepArgs) -> Result<(), Error> {
     };
     let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, None)?;
     let accs = &accs[0];
-    let periods = ["normal", "uu-fault", "ub-fault", "concurrent", "all"];
+    let periods = [
+        PeriodName::Normal,
+        PeriodName::UuFault,
+        PeriodName::UbFault,
+        PeriodName::Concurrent,
+        PeriodName::All,
+    ];
     let mut csv = String::from(
         "parameter,value,period,mean_m,p95_m,floor_share_uu,floor_share_ub,mean_lambda_uu,mean_lambda_ub\n",
     );
@@ -115,11 +121,11 @@ pub(super) fn cmd_sweep(a: &SweepArgs) -> Result<(), Error> {
     let opt = |x: Option<f64>| x.map(|v| format!("{v:.6}")).unwrap_or_default();
     for (v, (pname, value, _)) in sv.iter().enumerate() {
         let series = accs[v].rms3d(&task.grid, Some(2));
-        for period in periods {
+        for period in &periods {
             let Some(c) = task
                 .cells
                 .iter()
-                .position(|c| c.uav == Some(2) && task.periods[c.period].name == period)
+                .position(|c| c.uav == Some(2) && task.periods[c.period].name == *period)
             else {
                 continue;
             };
@@ -137,7 +143,7 @@ pub(super) fn cmd_sweep(a: &SweepArgs) -> Result<(), Error> {
             points.push(crate::plots::SweepPoint {
                 param: pname,
                 value: *value,
-                period,
+                period: period.clone(),
                 mean: ps.mean,
                 floor_uu: d.floor_share(0),
                 floor_ub: d.floor_share(1),

@@ -9,6 +9,7 @@
 //!   gives back the same dataset.
 //! * [`Dataset::validate`] checks an in-memory dataset (e.g. a simulated one)
 //!   against the same rules.
+//! * [`PeriodName`]: the names of the evaluation periods.
 //! * [`geodetic`]: WGS-84 geodetic <-> ECEF <-> ENU.
 //! * [`least_squares_init`]: per-UAV straight-line fits to single-epoch
 //!   single-difference fixes ([`InitFix`], [`InitError`]).
@@ -19,6 +20,7 @@ mod error;
 pub mod geodetic;
 mod init;
 mod model;
+mod period;
 mod read;
 mod validate;
 mod write;
@@ -26,6 +28,7 @@ mod write;
 pub use error::{DatasetError, Location};
 pub use init::{InitError, InitFix, InitOptions, least_squares_init, least_squares_init_with};
 pub use model::*;
+pub use period::PeriodName;
 pub use read::read_dataset;
 pub use validate::{CROSS_FILE_TIME_TOL_S, MAX_UAVS};
 pub use write::write_dataset;

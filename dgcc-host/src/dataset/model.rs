@@ -224,7 +224,8 @@ impl FaultStatus {
 /// A named evaluation period: half-open epoch windows `[start, end)`, for one UAV or all.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Period {
-    pub name: String,
+    /// The period's name (`name` in `dataset.toml`).
+    pub name: super::PeriodName,
     /// `None`: the period applies to every UAV.
     pub uav: Option<usize>,
     pub epochs: Vec<[u32; 2]>,

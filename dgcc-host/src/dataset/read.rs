@@ -888,7 +888,7 @@ fn parse_meta(text: &str) -> Result<(Meta, Vec<Location>), DatasetError> {
             }
         }
         periods.push(Period {
-            name: p_ref.name.clone(),
+            name: p_ref.name.as_str().into(),
             uav,
             epochs,
         });

@@ -1386,7 +1386,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
     }
     let periods = (0..rng.random_range(0..4))
         .map(|i| Period {
-            name: format!("{}{i}", any_text(&mut rng)),
+            name: format!("{}{i}", any_text(&mut rng)).into(),
             uav: if rng.random_bool(0.5) {
                 Some(rng.random_range(0..uavs))
             } else {

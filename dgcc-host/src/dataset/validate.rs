@@ -9,6 +9,7 @@
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
+use super::PeriodName;
 use super::error::{DatasetError, Location};
 use super::model::{
     Dataset, FAULTS_FORMAT_VERSION, FORMAT_VERSIONS, Fault, FaultKind, FaultTarget, Kinematic,
@@ -383,7 +384,7 @@ pub(super) fn check_meta(
             meta.uavs,
         ));
     }
-    let mut names: HashMap<(&str, Option<usize>), usize> = HashMap::new();
+    let mut names: HashMap<(&PeriodName, Option<usize>), usize> = HashMap::new();
     for (i, p) in meta.periods.iter().enumerate() {
         if let Some(uav) = p.uav
             && uav >= meta.uavs
@@ -403,7 +404,7 @@ pub(super) fn check_meta(
                 ));
             }
         }
-        if let Some(first) = names.insert((p.name.as_str(), p.uav), i) {
+        if let Some(first) = names.insert((&p.name, p.uav), i) {
             return Err(invalid(
                 locate(MetaKey::Period(i)),
                 format!(

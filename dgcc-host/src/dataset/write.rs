@@ -149,7 +149,7 @@ fn meta_toml(meta: &Meta) -> String {
     let _ = writeln!(t, "frame = {}", toml_value(meta.frame.clone().into()));
     for p in &meta.periods {
         let _ = writeln!(t, "\n[[period]]");
-        let _ = writeln!(t, "name = {}", toml_value(p.name.clone().into()));
+        let _ = writeln!(t, "name = {}", toml_value(p.name.to_string().into()));
         if let Some(uav) = p.uav {
             let _ = writeln!(t, "uav = {uav}");
         }

@@ -3,7 +3,9 @@
 //! [`Scenario::fault_windows`] and [`Scenario::faults`]. The errors the
 //! faults add are drawn by [`super::fault`].
 
-use crate::dataset::{Fault, FaultKind, FaultStatus, FaultTarget, FlakyFault, NlosFault};
+use crate::dataset::{
+    Fault, FaultKind, FaultStatus, FaultTarget, FlakyFault, NlosFault, PeriodName,
+};
 
 use super::scenario::{FaultModel, Scenario};
 
@@ -86,22 +88,26 @@ pub const FLAKY: FlakyFault = FlakyFault {
 };
 
 /// The named fault windows of exp1-faults (spec §9).
-const EXP1_FAULT_WINDOWS: [(&str, [u32; 2]); 3] = [
-    ("uu-fault", UU_FAULT_WINDOW),
-    ("ub-fault", UB_FAULT_WINDOW),
-    ("concurrent", CONCURRENT_WINDOW),
+static EXP1_FAULT_WINDOWS: [(PeriodName, [u32; 2]); 3] = [
+    (PeriodName::UuFault, UU_FAULT_WINDOW),
+    (PeriodName::UbFault, UB_FAULT_WINDOW),
+    (PeriodName::Concurrent, CONCURRENT_WINDOW),
 ];
-const REF_FAULT_WINDOWS: [(&str, [u32; 2]); 1] = [("f-ref", REF_FAULT_WINDOW)];
-const MULTI_FAULT_WINDOWS: [(&str, [u32; 2]); 2] =
-    [("f-2st", MULTI_STEP_WINDOW), ("f-uu", MULTI_UU_WINDOW)];
-const NLOS_FAULT_WINDOWS: [(&str, [u32; 2]); 2] =
-    [("f-nlos", NLOS_WINDOW), ("f-link", FLAKY_WINDOW)];
+static REF_FAULT_WINDOWS: [(PeriodName, [u32; 2]); 1] = [(PeriodName::FRef, REF_FAULT_WINDOW)];
+static MULTI_FAULT_WINDOWS: [(PeriodName, [u32; 2]); 2] = [
+    (PeriodName::F2st, MULTI_STEP_WINDOW),
+    (PeriodName::FUu, MULTI_UU_WINDOW),
+];
+static NLOS_FAULT_WINDOWS: [(PeriodName, [u32; 2]); 2] = [
+    (PeriodName::FNlos, NLOS_WINDOW),
+    (PeriodName::FLink, FLAKY_WINDOW),
+];
 
 impl Scenario {
     /// The named fault windows, half-open epochs, in time order: each is a
     /// period of the dataset (for every UAV) named for its fault; `normal`
     /// is their complement. Empty for a scenario without faults.
-    pub fn fault_windows(self) -> &'static [(&'static str, [u32; 2])] {
+    pub fn fault_windows(self) -> &'static [(PeriodName, [u32; 2])] {
         match self {
             Scenario::Exp1Faults => &EXP1_FAULT_WINDOWS,
             Scenario::FaultsRef => &REF_FAULT_WINDOWS,
@@ -112,9 +118,13 @@ impl Scenario {
     }
 
     /// The names of the fault periods ([`Scenario::fault_windows`]), e.g.
-    /// `["f-2st", "f-uu"]` for faults-multi.
-    pub fn fault_periods(self) -> Vec<&'static str> {
-        self.fault_windows().iter().map(|(n, _)| *n).collect()
+    /// `f-2st`, `f-uu` for faults-multi; each is one of
+    /// [`PeriodName::FAULT_WINDOWS`].
+    pub fn fault_periods(self) -> Vec<PeriodName> {
+        self.fault_windows()
+            .iter()
+            .map(|(n, _)| n.clone())
+            .collect()
     }
 
     /// The injected faults, status `injected` (none for Exp. 1-4); `model`

@@ -1,6 +1,6 @@
 //! The evaluation periods a simulated dataset names in its meta.
 
-use crate::dataset::Period;
+use crate::dataset::{Period, PeriodName};
 
 use super::scenario::Scenario;
 
@@ -46,7 +46,7 @@ pub fn periods(scenario: Scenario, epochs: u32) -> Vec<Period> {
         }
         if !normal.is_empty() {
             out.push(Period {
-                name: "normal".into(),
+                name: PeriodName::Normal,
                 uav: None,
                 epochs: normal,
             });
@@ -54,7 +54,7 @@ pub fn periods(scenario: Scenario, epochs: u32) -> Vec<Period> {
         for (name, w) in windows {
             if let Some(c) = clip(*w, epochs) {
                 out.push(Period {
-                    name: (*name).into(),
+                    name: name.clone(),
                     uav: None,
                     epochs: vec![c],
                 });
@@ -63,7 +63,7 @@ pub fn periods(scenario: Scenario, epochs: u32) -> Vec<Period> {
     }
     if let Some(c) = clip([POST_CONVERGENCE_EPOCH, epochs], epochs) {
         out.push(Period {
-            name: "post-convergence".into(),
+            name: PeriodName::PostConvergence,
             uav: None,
             epochs: vec![c],
         });

@@ -59,7 +59,7 @@ use std::collections::HashMap;
 
 use crate::dataset::{
     Dataset, FAULTS_FORMAT_VERSION, Fault, FaultKind, FaultStatus, FaultTarget, Kinematic, Meta,
-    Period, TruthRow, UbRow, UuRow,
+    Period, PeriodName, TruthRow, UbRow, UuRow,
 };
 
 use super::SimError;
@@ -294,14 +294,18 @@ fn clip(window: [u32; 2], epochs: u32) -> Option<[u32; 2]> {
 /// The replay periods, clipped to `[0, epochs)` (empty ones omitted).
 pub fn replay_periods(cfg: &ReplayConfig) -> Vec<Period> {
     let specs = vec![
-        ("first-200s", None, [0, FIRST_200S_END]),
-        ("ub-anomaly", Some(cfg.anomaly.uav), cfg.anomaly.window),
+        (PeriodName::First200s, None, [0, FIRST_200S_END]),
+        (
+            PeriodName::UbAnomaly,
+            Some(cfg.anomaly.uav),
+            cfg.anomaly.window,
+        ),
     ];
     let mut out: Vec<Period> = specs
         .into_iter()
         .filter_map(|(name, uav, w)| {
             clip(w, cfg.epochs).map(|c| Period {
-                name: name.into(),
+                name,
                 uav,
                 epochs: vec![c],
             })
@@ -315,7 +319,7 @@ pub fn replay_periods(cfg: &ReplayConfig) -> Vec<Period> {
             .collect();
         if !epochs.is_empty() {
             out.push(Period {
-                name: "uu-fault".into(),
+                name: PeriodName::UuFault,
                 uav: Some(f.target.uav()),
                 epochs,
             });

@@ -321,7 +321,7 @@ fn fault_ramp_and_statistics() {
 #[test]
 fn fault_periods() {
     let p = periods(Scenario::Exp1Faults, EPOCHS);
-    let get = |n: &str| p.iter().find(|x| x.name == n).unwrap().clone();
+    let get = |n: &str| p.iter().find(|x| x.name.as_str() == n).unwrap().clone();
     assert_eq!(get("uu-fault").epochs, vec![[1000, 1500]]);
     assert_eq!(get("ub-fault").epochs, vec![[2000, 2500]]);
     assert_eq!(get("concurrent").epochs, vec![[3000, 3500]]);
@@ -757,11 +757,14 @@ fn fault_family_periods_and_names() {
             !s.faults(FaultModel::default()).is_empty()
         );
     }
-    assert_eq!(Scenario::FaultsRef.fault_periods(), ["f-ref"]);
-    assert_eq!(Scenario::FaultsMulti.fault_periods(), ["f-2st", "f-uu"]);
-    assert_eq!(Scenario::FaultsNlos.fault_periods(), ["f-nlos", "f-link"]);
+    let spelled = |s: Scenario| -> Vec<String> {
+        s.fault_periods().iter().map(ToString::to_string).collect()
+    };
+    assert_eq!(spelled(Scenario::FaultsRef), ["f-ref"]);
+    assert_eq!(spelled(Scenario::FaultsMulti), ["f-2st", "f-uu"]);
+    assert_eq!(spelled(Scenario::FaultsNlos), ["f-nlos", "f-link"]);
     assert_eq!(
-        Scenario::Exp1Faults.fault_periods(),
+        spelled(Scenario::Exp1Faults),
         ["uu-fault", "ub-fault", "concurrent"]
     );
     for s in Scenario::FAULT_FAMILIES {
@@ -784,8 +787,9 @@ fn fault_family_periods_and_names() {
         }
         let p = periods(s, EPOCHS);
         let names: Vec<&str> = p.iter().map(|x| x.name.as_str()).collect();
+        let fault_periods = spelled(s);
         let mut want = vec!["normal"];
-        want.extend(s.fault_periods());
+        want.extend(fault_periods.iter().map(String::as_str));
         want.push("post-convergence");
         assert_eq!(names, want, "{s}");
         assert!(p.iter().all(|x| x.uav.is_none()));
@@ -799,11 +803,11 @@ fn fault_family_periods_and_names() {
     let p = periods(Scenario::FaultsNlos, EPOCHS);
     assert_eq!(p[0].epochs, vec![[0, 1000], [1800, 2400], [3200, 4000]]);
     // The Monte Carlo's list of fault period names is the families'.
-    let names: Vec<&str> = Scenario::FAULT_FAMILIES
+    let names: Vec<PeriodName> = Scenario::FAULT_FAMILIES
         .iter()
         .flat_map(|s| s.fault_periods())
         .collect();
-    assert_eq!(names, crate::montecarlo::FAULT_PERIODS);
+    assert_eq!(names, PeriodName::FAULT_WINDOWS);
     // The reference station of faults-ref is the dataset's reference.
     let ds = simulate(Scenario::FaultsRef, 1, 0, 10).unwrap();
     assert_eq!(ds.site.reference, REF_FAULT_STATION);
