@@ -55,7 +55,9 @@ pub fn replay_fixture() -> Result<Dataset, FixtureError> {
 /// `ds` cut to the half-open epoch window `[lo, hi)`: rows, truth and
 /// periods clipped, init = truth at `lo` (`ds` must have truth there); the
 /// faults with a window meeting `[lo, hi)` kept unclipped, the others left
-/// out (and the format version 1 when none is left).
+/// out (and the format version 1 when none is left). A slice is not a
+/// replay ([`crate::dataset::Meta::replay`]): the paper's Tables 6 and 7
+/// are about the whole recording.
 pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     let inside = |e: u32| (lo..hi).contains(&e);
     let truth = ds.truth.as_ref().map(|t| {
@@ -91,6 +93,7 @@ pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     let mut out = ds.clone();
     out.meta.name = format!("{}-slice-{lo}-{hi}", ds.meta.name);
     out.meta.periods = periods;
+    out.meta.replay = false;
     out.meta
         .faults
         .retain(|f| f.epochs.iter().any(|w| w[0] < hi && lo < w[1]));

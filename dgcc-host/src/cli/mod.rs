@@ -34,7 +34,7 @@ use dgcc_core::{Algorithm, Params};
 use crate::Error;
 use crate::consistency::{self, ConsistencyRow};
 use crate::dataset::{Dataset, read_dataset, write_dataset};
-use crate::dataset::{Period, PeriodName};
+use crate::dataset::{Meta, Period, PeriodName};
 use crate::engine::{Prepared, Start};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{

@@ -40,15 +40,15 @@ pub struct RunArgs {
     pub params: ParamArgs,
 }
 
-/// The periods a dataset is evaluated over. A replay (a dataset with a
-/// `first-200s` period, spec §9) is evaluated like the paper's Table 7: its
-/// fault windows for every UAV, not only the faulted one (the dataset's
-/// `[[fault]]` entries, not its periods, say whose rows the U-U redraw faults).
-pub(super) fn replay_evaluation_periods(periods: &[Period]) -> Vec<Period> {
-    if !periods.iter().any(|p| p.name == PeriodName::First200s) {
-        return periods.to_vec();
+/// The periods a dataset is evaluated over. A replay ([`Meta::replay`],
+/// spec §9) is evaluated like the paper's Table 7: its fault windows for
+/// every UAV, not only the faulted one (the dataset's `[[fault]]` entries,
+/// not its periods, say whose rows the U-U redraw faults).
+pub(super) fn replay_evaluation_periods(meta: &Meta) -> Vec<Period> {
+    if !meta.replay {
+        return meta.periods.clone();
     }
-    periods
+    meta.periods
         .iter()
         .map(|p| match p.name {
             PeriodName::UbAnomaly | PeriodName::UuFault => Period {
@@ -199,7 +199,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
         println!("dgcc: no truth.csv: wrote {} only", est_path.display());
         return Ok(());
     };
-    let periods = eval_periods(&replay_evaluation_periods(&ds.meta.periods), &grid);
+    let periods = eval_periods(&replay_evaluation_periods(&ds.meta), &grid);
     let cells = cells(&periods, grid.uavs);
     let task = Task {
         name: ds.meta.name.clone(),
@@ -262,7 +262,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
         println!("{md}");
         written.extend(["fault_cost.csv", "fault_cost.md"]);
     }
-    if task.periods.iter().any(|p| p.name == PeriodName::First200s) {
+    if ds.meta.replay {
         // A replay in the paper's sense: its Tables 6 and 7 beside ours.
         let md = report::replay_md(&rows, a.mc as usize);
         write_file(&a.out.join("tables.md"), &md)?;

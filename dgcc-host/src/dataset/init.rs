@@ -436,6 +436,7 @@ mod tests {
                 rate_hz: 10.0,
                 uavs: 3,
                 frame: "local ENU".into(),
+                replay: false,
                 periods: vec![],
                 faults: vec![],
             },

@@ -5,8 +5,8 @@
 //! stated on a field; code that builds a `Dataset` by hand (the simulator)
 //! must keep them too (`Dataset::validate` checks them).
 
-/// `dataset.toml`: format version, name, rate, UAV count, frame, periods
-/// and declared faults.
+/// `dataset.toml`: format version, name, rate, UAV count, frame, whether it
+/// is a replay, periods and declared faults.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Meta {
     /// 1 or 2. Version 2 is version 1 plus `[[fault]]` entries: a dataset
@@ -20,12 +20,30 @@ pub struct Meta {
     pub uavs: usize,
     /// Free text describing the frame.
     pub frame: String,
+    /// Whether the dataset is a replay in the sense of spec §9 (recorded
+    /// U-B rows; the Monte Carlo redraws the U-U rows), evaluated like the
+    /// paper's Tables 6 and 7: its `ub-anomaly` and `uu-fault` for every UAV,
+    /// and `dgcc run` writes `tables.md`. `replay` in `dataset.toml`; a file
+    /// without the key means [`Meta::replay_by_default`] of its periods.
+    pub replay: bool,
     /// Named evaluation periods (half-open epoch windows).
     pub periods: Vec<Period>,
     /// Declared faults (`[[fault]]`, format version 2): which rows carry an
     /// error beyond the nominal noise, where and of what kind. A replay Monte
     /// Carlo regenerates exactly the `injected` U-U faults declared here.
     pub faults: Vec<Fault>,
+}
+
+impl Meta {
+    /// What a `dataset.toml` without `replay` means: whether `periods` holds
+    /// a `first-200s` period (how datasets written before the key marked a
+    /// replay). The writer leaves the key out when [`Meta::replay`] equals
+    /// this, so such files read and write as before.
+    pub fn replay_by_default(periods: &[Period]) -> bool {
+        periods
+            .iter()
+            .any(|p| p.name == super::PeriodName::First200s)
+    }
 }
 
 /// Lowest and highest `format_version` the reader knows.

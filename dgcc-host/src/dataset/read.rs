@@ -504,6 +504,8 @@ struct RawMeta {
     #[serde(default)]
     frame: String,
     #[serde(default)]
+    replay: Option<bool>,
+    #[serde(default)]
     period: Vec<toml::Spanned<RawPeriod>>,
     #[serde(default)]
     fault: Vec<toml::Spanned<RawFault>>,
@@ -905,6 +907,9 @@ fn parse_meta(text: &str) -> Result<(Meta, Vec<Location>), DatasetError> {
         rate_hz: *raw.rate_hz.get_ref(),
         uavs,
         frame: raw.frame,
+        replay: raw
+            .replay
+            .unwrap_or_else(|| Meta::replay_by_default(&periods)),
         periods,
         faults,
     };

@@ -1412,6 +1412,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
             rate_hz: positive(&mut rng),
             uavs,
             frame: any_text(&mut rng),
+            replay: false,
             periods,
             faults,
         },
@@ -1509,4 +1510,39 @@ proptest! {
             prop_assert!(ds.validate().is_ok(), "{:?}", ds.validate());
         }
     }
+}
+
+/// `replay` in `dataset.toml`: absent, it means "has a `first-200s`
+/// period"; stated, it wins over the periods; the writer writes it only when
+/// it differs from that default, so files without it write back unchanged.
+#[test]
+fn replay_is_stated_or_follows_the_first_200s_period() {
+    let base = read_with("dataset.toml", Some(TOML)).expect("base");
+    assert!(!base.meta.replay);
+    let first_200s = TOML.replace("name = \"all\"", "name = \"first-200s\"");
+    let legacy = read_with("dataset.toml", Some(&first_200s)).expect("legacy");
+    assert!(legacy.meta.replay);
+    let with_key = |value: &str, toml: &str| {
+        toml.replacen("uavs = 2\n", &format!("uavs = 2\nreplay = {value}\n"), 1)
+    };
+    let stated = read_with("dataset.toml", Some(&with_key("true", TOML))).expect("true");
+    assert!(stated.meta.replay);
+    let denied = read_with("dataset.toml", Some(&with_key("false", &first_200s))).expect("false");
+    assert!(!denied.meta.replay);
+    for (ds, key) in [
+        (&base, None),
+        (&legacy, None),
+        (&stated, Some("replay = true\n")),
+        (&denied, Some("replay = false\n")),
+    ] {
+        let s = Scratch::new();
+        write_dataset(ds, &s.0).expect("write");
+        let written = std::fs::read_to_string(s.0.join("dataset.toml")).expect("toml");
+        assert_eq!(written.contains("replay"), key.is_some(), "{written}");
+        if let Some(k) = key {
+            assert!(written.contains(k), "{written}");
+        }
+        assert_eq!(&read_dataset(&s.0).expect("read back"), ds);
+    }
+    assert!(read_with("dataset.toml", Some(&with_key("\"yes\"", TOML))).is_err());
 }

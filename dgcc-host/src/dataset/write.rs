@@ -147,6 +147,9 @@ fn meta_toml(meta: &Meta) -> String {
     let _ = writeln!(t, "rate_hz = {}", toml_value(meta.rate_hz.into()));
     let _ = writeln!(t, "uavs = {}", meta.uavs);
     let _ = writeln!(t, "frame = {}", toml_value(meta.frame.clone().into()));
+    if meta.replay != Meta::replay_by_default(&meta.periods) {
+        let _ = writeln!(t, "replay = {}", meta.replay);
+    }
     for p in &meta.periods {
         let _ = writeln!(t, "\n[[period]]");
         let _ = writeln!(t, "name = {}", toml_value(p.name.to_string().into()));

@@ -361,6 +361,7 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
             rate_hz: RATE_HZ,
             uavs: UAVS,
             frame: super::FRAME.into(),
+            replay: true,
             periods: replay_periods(cfg),
             faults,
         },

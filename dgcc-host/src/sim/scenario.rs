@@ -290,6 +290,7 @@ pub fn simulate_on_truth(
             rate_hz: RATE_HZ,
             uavs,
             frame: FRAME.into(),
+            replay: false,
             periods: periods(scenario, epochs),
             faults,
         },

@@ -306,6 +306,7 @@ mod tests {
                 rate_hz: 10.0,
                 uavs: 1,
                 frame: "test".into(),
+                replay: false,
                 periods: vec![],
                 faults: vec![],
             },
