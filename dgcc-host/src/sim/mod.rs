@@ -3,9 +3,9 @@
 //! scenarios, their twins and the dataset of one run ([`scenario`]), the
 //! fault families ([`families`]), the range rows with their Monte Carlo
 //! noise ([`rows`], the faults' errors in [`fault`]), the evaluation periods
-//! a simulated dataset names ([`periods`]), the semi-physical replay with its
-//! Monte Carlo redraw of the U-U rows ([`replay`]), and what a dataset lets
-//! the filters see per UAV-epoch ([`visibility`]).
+//! a simulated dataset names ([`periods`](mod@periods)), the semi-physical
+//! replay with its Monte Carlo redraw of the U-U rows ([`replay`]), and what
+//! a dataset lets the filters see per UAV-epoch ([`visibility`]).
 //!
 //! Every random draw is addressed by `(seed, run, stream, epoch, uav, link)`
 //! ([`rng`]), so a run is reproducible, independent of thread count, and run

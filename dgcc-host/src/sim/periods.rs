@@ -8,7 +8,7 @@ use super::scenario::Scenario;
 pub const POST_CONVERGENCE_EPOCH: u32 = 300;
 
 /// Clips `window` to `[0, epochs)`; `None` when nothing is left.
-fn clip(window: [u32; 2], epochs: u32) -> Option<[u32; 2]> {
+pub(crate) fn clip(window: [u32; 2], epochs: u32) -> Option<[u32; 2]> {
     let w = [window[0], window[1].min(epochs)];
     (w[0] < w[1]).then_some(w)
 }

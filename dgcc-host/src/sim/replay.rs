@@ -63,6 +63,7 @@ use crate::dataset::{
 };
 
 use super::SimError;
+use super::periods::clip;
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::rows::UuNoise;
 use super::site::{distance, paper_site};
@@ -284,11 +285,6 @@ fn recorded_ub(cfg: &ReplayConfig, truth: &[TruthRow]) -> Vec<UbRow> {
         }
     }
     rows
-}
-
-fn clip(window: [u32; 2], epochs: u32) -> Option<[u32; 2]> {
-    let w = [window[0], window[1].min(epochs)];
-    (w[0] < w[1]).then_some(w)
 }
 
 /// The replay periods, clipped to `[0, epochs)` (empty ones omitted).

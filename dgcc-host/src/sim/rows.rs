@@ -24,9 +24,11 @@ use super::fault::{FaultDraws, Rows};
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::scenario::{Scenario, SimConfig, Twin};
 use super::site::{distance, elevation};
+#[cfg(doc)]
+use super::trajectory::generate;
 
-/// Truth laid out as [`trajectory::generate`](super::trajectory::generate) makes it: row `k * uavs + i` is
-/// epoch `k` of UAV `i`. Returns (epochs, uavs).
+/// Truth laid out as [`generate`] makes it: row `k * uavs + i` is epoch `k`
+/// of UAV `i`. Returns (epochs, uavs).
 pub(crate) fn truth_layout(truth: &[TruthRow]) -> Result<(u32, usize), SimError> {
     let uavs = truth.iter().take_while(|r| r.epoch == 0).count();
     if uavs == 0 || uavs > MAX_ID || !truth.len().is_multiple_of(uavs) {
@@ -48,9 +50,9 @@ pub(crate) fn truth_layout(truth: &[TruthRow]) -> Result<(u32, usize), SimError>
     Ok(((truth.len() / uavs) as u32, uavs))
 }
 
-/// The U-B rows of `scenario` on `site` (normally `scenario.site()`) for truth laid out by
-/// [`trajectory::generate`](super::trajectory::generate), sorted by (epoch, uav, station); the faults of
-/// [`Scenario::faults`] as `cfg.twin` says.
+/// The U-B rows of `scenario` on `site` (normally `scenario.site()`) for
+/// truth laid out by [`generate`], sorted by (epoch, uav, station); the
+/// faults of [`Scenario::faults`] as `cfg.twin` says.
 pub fn ub_rows(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -134,7 +136,7 @@ impl UuNoise {
     }
 }
 
-/// The U-U rows of `scenario` for truth laid out by [`trajectory::generate`](super::trajectory::generate):
+/// The U-U rows of `scenario` for truth laid out by [`generate`]:
 /// every ordered pair, sorted by (epoch, uav, peer); the faults of
 /// [`Scenario::faults`] as `cfg.twin` says.
 pub fn uu_rows(

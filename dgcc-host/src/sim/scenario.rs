@@ -12,7 +12,8 @@
 //!   each injects). Their faults are data ([`Fault`]): the dataset declares
 //!   them in `[[fault]]`, and a [`Twin`] of the scenario keeps the
 //!   declaration with its status.
-//! * [`super::periods`] gives the evaluation periods the dataset names.
+//! * [`super::periods`](mod@super::periods) gives the evaluation periods
+//!   the dataset names.
 
 use std::fmt;
 use std::str::FromStr;
