@@ -33,18 +33,18 @@ use dgcc_core::{Algorithm, Params};
 
 use crate::Error;
 use crate::consistency::{self, ConsistencyRow};
-use crate::dataset::Period;
 use crate::dataset::{Dataset, read_dataset, write_dataset};
+use crate::dataset::{Meta, Period, PeriodName};
 use crate::engine::{Prepared, Start};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
     self, Candidate, Grid, McOptions, SummaryRow, Task, cells, eval_periods, scenario_task,
 };
 use crate::report::{self, sweep_md, timing_md};
-use crate::sim::observe::{Scenario, SimConfig, Twin, simulate_with};
 use crate::sim::replay::redraw_all;
 use crate::sim::trajectory::{self, Route, RoutePlan};
 use crate::sim::visibility::{self, Visibility};
+use crate::sim::{Scenario, SimConfig, Twin, simulate_with};
 use crate::{turns, verdict};
 
 /// DGCC-AKF host harness: simulate the paper's scenarios, run the eight

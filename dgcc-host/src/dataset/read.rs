@@ -504,6 +504,8 @@ struct RawMeta {
     #[serde(default)]
     frame: String,
     #[serde(default)]
+    replay: Option<bool>,
+    #[serde(default)]
     period: Vec<toml::Spanned<RawPeriod>>,
     #[serde(default)]
     fault: Vec<toml::Spanned<RawFault>>,
@@ -888,7 +890,7 @@ fn parse_meta(text: &str) -> Result<(Meta, Vec<Location>), DatasetError> {
             }
         }
         periods.push(Period {
-            name: p_ref.name.clone(),
+            name: p_ref.name.as_str().into(),
             uav,
             epochs,
         });
@@ -905,6 +907,9 @@ fn parse_meta(text: &str) -> Result<(Meta, Vec<Location>), DatasetError> {
         rate_hz: *raw.rate_hz.get_ref(),
         uavs,
         frame: raw.frame,
+        replay: raw
+            .replay
+            .unwrap_or_else(|| Meta::replay_by_default(&periods)),
         periods,
         faults,
     };

@@ -28,7 +28,7 @@
 //!   ranges to the anomaly stations (BS1 and BS2, non-reference stations
 //!   that see it steadily then);
 //! * U-U rows: every ordered pair at every epoch, simulated as in
-//!   [`super::observe`] with the U-U fault on UAV3 (uav 2) in [2500, 3000);
+//!   [`super::rows`] with the U-U fault on UAV3 (uav 2) in [2500, 3000);
 //!   they are exactly `redraw_uu(ds, truth, recording_seed, 0, &[fault])`;
 //! * periods `first-200s` (all UAVs, [0, 2000)), `ub-anomaly` (uav 0,
 //!   [1200, 1300)), `uu-fault` (uav 2, [2500, 3000));
@@ -59,14 +59,16 @@ use std::collections::HashMap;
 
 use crate::dataset::{
     Dataset, FAULTS_FORMAT_VERSION, Fault, FaultKind, FaultStatus, FaultTarget, Kinematic, Meta,
-    Period, TruthRow, UbRow, UuRow,
+    Period, PeriodName, TruthRow, UbRow, UuRow,
 };
 
 use super::SimError;
-use super::observe::{FaultModel, SimConfig, UuNoise, initial_estimate};
+use super::periods::clip;
 use super::rng::{Domain, Draws, MAX_ID, Stream};
+use super::rows::UuNoise;
 use super::site::{distance, paper_site};
 use super::trajectory::{self, RATE_HZ, RoutePlan, UAVS};
+use super::{FaultModel, SimConfig, initial_estimate};
 
 /// Name of the replay-style dataset.
 pub const REPLAY_NAME: &str = "replay";
@@ -285,22 +287,21 @@ fn recorded_ub(cfg: &ReplayConfig, truth: &[TruthRow]) -> Vec<UbRow> {
     rows
 }
 
-fn clip(window: [u32; 2], epochs: u32) -> Option<[u32; 2]> {
-    let w = [window[0], window[1].min(epochs)];
-    (w[0] < w[1]).then_some(w)
-}
-
 /// The replay periods, clipped to `[0, epochs)` (empty ones omitted).
 pub fn replay_periods(cfg: &ReplayConfig) -> Vec<Period> {
     let specs = vec![
-        ("first-200s", None, [0, FIRST_200S_END]),
-        ("ub-anomaly", Some(cfg.anomaly.uav), cfg.anomaly.window),
+        (PeriodName::First200s, None, [0, FIRST_200S_END]),
+        (
+            PeriodName::UbAnomaly,
+            Some(cfg.anomaly.uav),
+            cfg.anomaly.window,
+        ),
     ];
     let mut out: Vec<Period> = specs
         .into_iter()
         .filter_map(|(name, uav, w)| {
             clip(w, cfg.epochs).map(|c| Period {
-                name: name.into(),
+                name,
                 uav,
                 epochs: vec![c],
             })
@@ -314,7 +315,7 @@ pub fn replay_periods(cfg: &ReplayConfig) -> Vec<Period> {
             .collect();
         if !epochs.is_empty() {
             out.push(Period {
-                name: "uu-fault".into(),
+                name: PeriodName::UuFault,
                 uav: Some(f.target.uav()),
                 epochs,
             });
@@ -355,7 +356,8 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
             name: REPLAY_NAME.into(),
             rate_hz: RATE_HZ,
             uavs: UAVS,
-            frame: super::observe::FRAME.into(),
+            frame: super::FRAME.into(),
+            replay: true,
             periods: replay_periods(cfg),
             faults,
         },
@@ -490,11 +492,11 @@ pub fn redraw_all(ds: &Dataset, seed: u64, run: u32) -> Result<Vec<UuRow>, SimEr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::observe::tests::check_invariants;
-    use crate::sim::observe::{Scenario, simulate};
     use crate::sim::site::STATIONS_ENU;
+    use crate::sim::tests::check_invariants;
     use crate::sim::trajectory::tests::{envelope, over_network};
     use crate::sim::visibility::Visibility;
+    use crate::sim::{Scenario, simulate};
     use std::collections::BTreeSet;
 
     fn replay() -> Dataset {
@@ -777,7 +779,7 @@ mod tests {
     /// not its period names, decide.
     #[test]
     fn redraw_regenerates_the_declared_faults() {
-        use crate::sim::observe::{Twin, simulate_with};
+        use crate::sim::{Twin, simulate_with};
         for sc in Scenario::FAULT_FAMILIES {
             for twin in [Twin::Faulted, Twin::NoFaults, Twin::DropFaulty] {
                 let cfg = SimConfig {
