@@ -12,20 +12,8 @@ use std::hint::black_box;
 
 const SITE: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 
-/// SplitMix64 (`rand_xoshiro`), Box-Muller normals.
-struct Rng(rand_xoshiro::SplitMix64);
-impl Rng {
-    fn new(seed: u64) -> Self {
-        use rand_xoshiro::rand_core::SeedableRng;
-        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
-    }
-    fn normal(&mut self) -> f64 {
-        use rand_xoshiro::rand_core::Rng as _;
-        let mut u = || (self.0.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        let (a, b) = (u().max(1e-300), u());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    }
-}
+/// The shared deterministic stream (`dgcc-test-support`), Box-Muller normals.
+use dgcc_test_support::Rng;
 
 fn truth(u: usize, t: f64) -> [f64; 3] {
     let a = 0.015 * t + u as f64 * 0.7;

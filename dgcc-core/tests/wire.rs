@@ -17,22 +17,7 @@ const KEY: [u8; 32] = [
     0x11, 0xf2, 0x6e, 0x83, 0x4c, 0xb7, 0x29, 0x90, 0xd1, 0x05, 0x7a, 0xe8, 0x36, 0x5f, 0xc4, 0x1b,
 ];
 
-/// SplitMix64 (`rand_xoshiro`).
-struct Rng(rand_xoshiro::SplitMix64);
-impl Rng {
-    fn new(seed: u64) -> Self {
-        use rand_xoshiro::rand_core::SeedableRng;
-        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
-    }
-    fn next_u64(&mut self) -> u64 {
-        use rand_xoshiro::rand_core::Rng as _;
-        self.0.next_u64()
-    }
-    /// Uniform in [-1, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
+use dgcc_test_support::Rng;
 
 /// A valid message: random x (positions ~ km, velocities ~ 100 m/s) and a
 /// random SPD `P = A A^T + N I` (scaled), through `Message::from_posterior`.

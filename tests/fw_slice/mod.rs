@@ -49,49 +49,18 @@ pub const S_UU: f64 = 1.5;
 
 pub const SITE: [[f64; 3]; STATIONS] = dgcc_core::SPEC_SITE_ENU;
 
-/// SplitMix64 (`rand_xoshiro`, as in the core's tests), Box-Muller normals
-/// with `libm`.
-struct Rng(rand_xoshiro::SplitMix64);
-impl Rng {
-    fn new(seed: u64) -> Self {
-        use rand_xoshiro::rand_core::SeedableRng;
-        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
-    }
-    fn next_u64(&mut self) -> u64 {
-        use rand_xoshiro::rand_core::Rng as _;
-        self.0.next_u64()
-    }
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(2.0 * core::f64::consts::PI * u2)
-    }
-}
+/// The shared stream, truth and distance (`dgcc-test-support`, the core
+/// tests' scenario): SplitMix64, Box-Muller normals and the truth's
+/// trigonometry with `libm`, so the slice is the same bytes on every host.
+use dgcc_test_support::{Rng, dist};
 
 /// Truth of UAV `u` at `t` s: the core tests' circle (radius 6 km, 90 m/s).
 pub fn truth(u: usize, t: f64) -> Kinematic<f64> {
-    let r = 6000.0;
-    let w = 90.0 / r;
-    let phase = u as f64 * 0.5;
-    let (cx, cy) = (-2000.0 + 1500.0 * u as f64, 1000.0);
-    let a = w * t + phase;
-    let z = 4500.0 + 20.0 * u as f64 + 10.0 * libm::sin(0.01 * t);
+    let s = dgcc_test_support::truth(u, t);
     Kinematic {
-        pos: [cx + r * libm::cos(a), cy + r * libm::sin(a), z],
-        vel: [
-            -r * w * libm::sin(a),
-            r * w * libm::cos(a),
-            0.1 * libm::cos(0.01 * t),
-        ],
+        pos: s.pos,
+        vel: s.vel,
     }
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    libm::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 }
 
 /// Epoch time of epoch `k`, s (rounded to f32 once: every run reads this).

@@ -10,46 +10,19 @@ pub const SITE: [[f64; 3]; 6] = dgcc_core::SPEC_SITE_ENU;
 pub type Node3<T> = node!(T, 3, 6);
 pub type Msg3<T> = dgcc_core::message!(T, 3);
 
-/// SplitMix64 (`rand_xoshiro`): deterministic, platform independent.
-#[derive(Clone, Debug)]
-pub struct Rng(rand_xoshiro::SplitMix64);
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        use rand_xoshiro::rand_core::SeedableRng;
-        Rng(rand_xoshiro::SplitMix64::seed_from_u64(seed))
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        use rand_xoshiro::rand_core::Rng as _;
-        self.0.next_u64()
-    }
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Standard normal by Box-Muller.
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * core::f64::consts::PI * u2).cos()
-    }
-}
+/// The shared deterministic stream (`dgcc-test-support`).
+pub use dgcc_test_support::Rng;
 
 /// Truth of UAV `u` at time `t` (s): a slow circle of radius 6 km, 90 m/s.
 pub fn truth(u: usize, t: f64) -> Kinematic<f64> {
-    let r = 6000.0;
-    let w = 90.0 / r;
-    let phase = u as f64 * 0.5;
-    let (cx, cy) = (-2000.0 + 1500.0 * u as f64, 1000.0);
-    let a = w * t + phase;
-    let z = 4500.0 + 20.0 * u as f64 + 10.0 * (0.01 * t).sin();
+    let s = dgcc_test_support::truth(u, t);
     Kinematic {
-        pos: [cx + r * a.cos(), cy + r * a.sin(), z],
-        vel: [-r * w * a.sin(), r * w * a.cos(), 0.1 * (0.01 * t).cos()],
+        pos: s.pos,
+        vel: s.vel,
     }
 }
 
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
+use dgcc_test_support::dist;
 
 /// One epoch's observations for all three UAVs (f64), with noise std
 /// `s_ub` / `s_uu`, plus a U-U bias fault on UAV 2 in [100, 150).
