@@ -14,6 +14,12 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn to_f64(self) -> f64;
     /// `true` when neither NaN nor infinite.
     fn finite(self) -> bool;
+    /// `e^x` from the `libm` crate (pure Rust): the same bits on every
+    /// platform, so a track that uses it is bit-identical on the host and
+    /// the target (the platform's `exp` need not be).
+    fn exp_portable(self) -> Self;
+    /// The natural logarithm from the `libm` crate (see [`Real::exp_portable`]).
+    fn ln_portable(self) -> Self;
 }
 
 impl Real for f32 {
@@ -29,6 +35,14 @@ impl Real for f32 {
     fn finite(self) -> bool {
         self.is_finite()
     }
+    #[inline(always)]
+    fn exp_portable(self) -> Self {
+        libm::expf(self)
+    }
+    #[inline(always)]
+    fn ln_portable(self) -> Self {
+        libm::logf(self)
+    }
 }
 
 impl Real for f64 {
@@ -43,5 +57,13 @@ impl Real for f64 {
     #[inline(always)]
     fn finite(self) -> bool {
         self.is_finite()
+    }
+    #[inline(always)]
+    fn exp_portable(self) -> Self {
+        libm::exp(self)
+    }
+    #[inline(always)]
+    fn ln_portable(self) -> Self {
+        libm::log(self)
     }
 }

@@ -887,13 +887,15 @@ fn markov_predict<T: Real>(p: T, rp: &crate::config::RobustParams<T>) -> T {
 /// `markov`: the fault probability after a w-statistic `t`, by Bayes with
 /// `t ~ N(0, 1)` (healthy) against `N(0, c^2)` (faulty, `c = fault_scale`):
 /// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`, bounded to +-30 (so that a
-/// link is never certain either way and the result is finite in `f32`).
+/// link is never certain either way and the result is finite in `f32`);
+/// `exp` and `ln` are `libm`'s, so the host's `f32` track is the target's bit
+/// for bit.
 fn markov_update<T: Real>(prior: T, t: T, rp: &crate::config::RobustParams<T>) -> T {
     let c = rp.fault_scale;
     let lim = T::lit(30.0);
-    let odds = (prior / (T::one() - prior)).ln()
+    let odds = (prior / (T::one() - prior)).ln_portable()
         + t * t * T::lit(0.5) * (T::one() - T::one() / (c * c))
-        - c.ln();
+        - c.ln_portable();
     let odds = if odds > lim {
         lim
     } else if odds < -lim {
@@ -903,7 +905,7 @@ fn markov_update<T: Real>(prior: T, t: T, rp: &crate::config::RobustParams<T>) -
     } else {
         return prior;
     };
-    T::one() / (T::one() + (-odds).exp())
+    T::one() / (T::one() + (-odds).exp_portable())
 }
 
 /// `markov`: the weight cap of a link with fault probability `p`, the
