@@ -282,7 +282,12 @@ pub struct RobustParams<T> {
     /// rejected: each epoch's w alone sits in IGG-III's partial band and
     /// would let part of the bias in, epoch after epoch. It caps the
     /// link's weight at the posterior mean of its inverse variance ratio,
-    /// `(1 - p) + p / fault_scale^2`.
+    /// `(1 - p) + p / fault_scale^2`. The reference station is left to the
+    /// epoch-by-epoch test. **Off by default**: it wins the persistent
+    /// faults of a few sigma (two faulty stations, `faults-multi` f-2st:
+    /// 17.8 m -> 3.3 m, 8-run screening) but self-confirms when the
+    /// geometry is weak (Exp. 2: 5.4 m against 4.0 m off; Exp. 4 with its
+    /// 10 deg mask: 25 m against 7.0 m), see docs/algorithm.md §11.1.
     pub markov: bool,
     /// `markov`: probability per epoch that a healthy link becomes faulty,
     /// in (0, 1) (1e-3: one fault onset per 100 s of a link at 10 Hz).
@@ -356,7 +361,7 @@ impl<T: Real> Default for RobustParams<T> {
             persistent: true,
             joint_k0: T::lit(2.5),
             bias_alpha: T::lit(0.1),
-            markov: true,
+            markov: false,
             fault_onset: T::lit(1e-3),
             fault_end: T::lit(0.01),
             fault_scale: T::lit(10.0),

@@ -423,6 +423,9 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
             // The fault probabilities carried from the last epoch cap the
             // weights the w-test starts from.
             for b in 0..B {
+                if markov_skip::<T, M, B>(rows, b) {
+                    continue;
+                }
                 let c = markov_weight(markov_predict(links.station_fault[b], rp), rp);
                 p_st[b] = if c < p_st[b] { c } else { p_st[b] };
             }
@@ -436,9 +439,12 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
         w_pe = tests.w_pe;
         if rp.markov {
             // This epoch's joint w of each link updates its fault probability,
-            // which caps its weight.
+            // which caps its weight (not the reference's: see markov_skip).
             for b in 0..B {
                 let pp = markov_predict(links.station_fault[b], rp);
+                if markov_skip::<T, M, B>(rows, b) {
+                    continue;
+                }
                 st_fault[b] = tests.t_st[b].map_or(pp, |t| markov_update(pp, t, rp));
                 let c = markov_weight(st_fault[b], rp);
                 w_st[b] = if c < w_st[b] { c } else { w_st[b] };
@@ -876,6 +882,15 @@ fn hph_relative<T: Real, const N: usize, const M: usize>(
         }
     }
     out
+}
+
+/// `markov` leaves the epoch's reference station alone: its statistic (the
+/// fault direction is every single difference) is confounded with an error
+/// of the predicted vertical, which moves every single difference alike when
+/// the stations lie well below the UAV, and capping it takes every U-B row
+/// at once; its faults stay with the joint test, epoch by epoch.
+fn markov_skip<T: Real, const M: usize, const B: usize>(rows: &Rows<T, M>, b: usize) -> bool {
+    rows.reference.is_some_and(|r| usize::from(r) % B == b)
 }
 
 /// `markov`: the fault probability one epoch on,

@@ -429,9 +429,7 @@ fn the_persistent_test_keeps_healthy_links_and_forgets_a_removed_bias() {
     let mut on = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
     let k1 = Params::<f64>::default().robust.k1;
     let w = biased_run(&mut on[0], 100, 400, [0.0; 6]);
-    // `markov` keeps every link's fault probability at about its onset
-    // rate, 1e-3: weight 1 - p (1 - 1 / 10^2) = 0.9989.
-    assert!(w.iter().all(|&v| v > 0.998), "healthy: {w:?}");
+    assert!(w.iter().all(|&v| v == 1.0), "healthy: {w:?}");
     let ln = *on[0].link_noise();
     assert!(
         ln.station_bias.iter().all(|b| b.abs() < 0.5),

@@ -65,10 +65,11 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             Algorithm::DgccRobust,
             off(|r| r.persistent = false),
         ));
+        // markov is off by default too: its row turns it on.
         v.push(variant(
-            "-markov",
+            "+markov",
             Algorithm::DgccRobust,
-            off(|r| r.markov = false),
+            off(|r| r.markov = true),
         ));
         v.push(variant(
             "-manoeuvre",

@@ -260,8 +260,9 @@ fn target_agrees_with_host() {
         );
         // MCC-EKF's kernel calls `exp`: the host's std (glibc `expf`) and the
         // target's `libm::expf` may differ in the last bit, so its f32 track
-        // is not expected to be bit-identical (every other configuration
-        // uses only +, -, *, / and correctly rounded sqrt).
+        // is not expected to be bit-identical (the other seven use only +,
+        // -, *, / and correctly rounded sqrt; dgcc-robust's exp and ln are
+        // `libm`'s on both sides, `Real::exp_portable`).
         assert!(*w < 0.01, "{name}: host f32 vs f64 {w} m");
         if *name == "mcc-ekf@3" {
             continue;
