@@ -296,8 +296,9 @@ pub struct RobustParams<T> {
     /// in (0, 1) (0.01: faults last 10 s on average at 10 Hz; the fault
     /// windows of the simulations are 25-80 s).
     pub fault_end: T,
-    /// `markov`: std of a faulty link's w-statistic, > 1 (10: the faults of
-    /// interest are 3-20 sigma).
+    /// `markov`: std of a faulty link's w-statistic, in
+    /// (1, 1 / sqrt(weight_floor)] so that its weight cap `1 / c^2` stays
+    /// at or above the floor (10: the faults of interest are 3-20 sigma).
     pub fault_scale: T,
     /// `manoeuvre`: when the median squared standardised innovation of the
     /// epoch's rows is far above its chi-square(1) value, inflate the own
@@ -414,6 +415,7 @@ impl<T: Real> RobustParams<T> {
             && self.fault_end < T::one()
             && self.fault_scale.finite()
             && self.fault_scale > T::one()
+            && self.fault_scale * self.fault_scale * self.weight_floor <= T::one()
             && pos(self.link_floor)
             && self.link_floor <= self.link_cap
             && pos(self.k0)

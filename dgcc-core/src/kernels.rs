@@ -582,9 +582,10 @@ pub(crate) fn inverse_factor_cholesky<T: Real, const N: usize>(a: &mut SMatrix<T
 /// strict upper triangle is left zero) from `V = L^-T` of
 /// [`inverse_factor_cholesky`]: `sum_k V[idx_a, k] V[idx_b, k]` by
 /// contiguous columns of `V` from the smallest index on (`V` is upper
-/// triangular, so the terms below `max(idx_a, idx_b)` are exact zeros and
-/// every entry equals the short dot product bit for bit). Each index must
-/// be below `N`; a larger one reads nothing and gives zeros.
+/// triangular, so for a finite `V` the terms below `max(idx_a, idx_b)` are
+/// exact zeros and every entry equals the short dot product bit for bit;
+/// an infinite entry gives NaN here where the dot product may skip it).
+/// Each index must be below `N`; a larger one reads nothing and gives zeros.
 pub(crate) fn inverse_block_from_factor<T: Real, const N: usize, const K: usize>(
     v: &SMatrix<T, N, N>,
     idx: &[usize; K],
@@ -803,8 +804,9 @@ mod tests {
                         for k in i.max(j)..N {
                             e += v[(i, k)] * v[(j, k)];
                         }
-                        let got = if a >= b { blk[(a, b)] } else { 0.0 };
-                        prop_assert_eq!(got, if a >= b { e } else { 0.0 });
+                        // Bit for bit below the diagonal, exact zeros above it.
+                        let want = if a >= b { e } else { 0.0 };
+                        prop_assert_eq!(blk[(a, b)].to_bits(), want.to_bits());
                     }
                 }
             }

@@ -127,9 +127,11 @@ pub struct FuseReport<T, const L: usize> {
     pub weights: [T; L],
     /// Messages not fused, by reason.
     pub rejected: Rejections,
-    /// DGCC-Robust with `containment`: per UAV, the factor its message's
-    /// CI weight was multiplied by before normalisation (1: consistent;
-    /// 0: left out, its blocks not positive definite); `None` otherwise.
+    /// DGCC-Robust with `containment`, when fusion was attempted: per UAV,
+    /// the factor its message's CI weight was multiplied by before
+    /// normalisation (1: consistent, or no message tested; 0: left out, its
+    /// blocks or its information matrix not positive definite); `None`
+    /// otherwise.
     pub containment: Option<[T; L]>,
 }
 
@@ -673,6 +675,10 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         let contain = self.variant.local == LocalUpdate::Robust && rp.containment;
         let mut own_idx = None;
         let mut by_sender: [Option<usize>; L] = [None; L];
+        // Containment (spec §11 [design]): each neighbour's UAV blocks
+        // against the own posterior scale its CI weight (1: consistent or
+        // not tested; 0: left out or refused).
+        let mut scale = [T::one(); L];
         for (idx, incoming) in messages.iter().enumerate() {
             let msg = incoming.incoming();
             if own_idx.is_none() && self.is_own(msg) {
@@ -681,12 +687,27 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             }
             // Cheap checks first: a late or duplicate message is not factorised.
             let verdict = self.check_header(msg).and_then(|()| {
-                if by_sender[msg.sender as usize].is_some() {
+                let s = msg.sender as usize % L;
+                if by_sender[s].is_some() {
                     Err(Rejection::Duplicate)
+                } else if contain {
+                    if !incoming.content_checked() {
+                        msg.check_values()?;
+                    }
+                    // The test's factorisation of Y is the message's
+                    // positive-definiteness check (a refused message does
+                    // not take its sender's place: a later copy may).
+                    match containment_scale(&self.x, &self.p, msg, rp.containment_chi2) {
+                        Ok((c, _)) => scale[s] = c,
+                        Err(Containment::Untestable) => scale[s] = T::zero(),
+                        Err(Containment::NotPositiveDefinite) => {
+                            scale[s] = T::zero();
+                            return Err(Rejection::NotPositiveDefinite);
+                        }
+                    }
+                    Ok(())
                 } else if incoming.content_checked() {
                     Ok(())
-                } else if contain {
-                    msg.check_values()
                 } else {
                     msg.check_content()
                 }
@@ -695,25 +716,6 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 Err(r) => report.rejected.count(r),
                 Ok(()) => by_sender[msg.sender as usize] = Some(idx),
             }
-        }
-        // Containment (spec §11 [design]): each neighbour's UAV blocks
-        // against the own posterior scale its CI weight; a message whose
-        // information is not positive definite is rejected here.
-        let mut scale = [T::one(); L];
-        if contain {
-            for slot in by_sender.iter_mut() {
-                let Some(i) = *slot else { continue };
-                let o = messages[i].incoming();
-                match containment_scale(&self.x, &self.p, o, rp.containment_chi2) {
-                    Ok((c, _)) => scale[o.sender as usize % L] = c,
-                    Err(Containment::Untestable) => scale[o.sender as usize % L] = T::zero(),
-                    Err(Containment::NotPositiveDefinite) => {
-                        report.rejected.count(Rejection::NotPositiveDefinite);
-                        *slot = None;
-                    }
-                }
-            }
-            report.containment = Some(scale);
         }
         let computed;
         let own: &Message<T, N> = match own_idx {
@@ -746,6 +748,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         }
         // The fused covariance is written straight into `self.p`.
         let fused = if contain {
+            report.containment = Some(scale);
             fast_ci_scaled(own, others, |j| scale[j % L], set_weight, &mut self.p)
         } else {
             fast_ci(own, others, set_weight, &mut self.p)

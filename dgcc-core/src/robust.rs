@@ -420,17 +420,25 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
             }
         }
         if rp.markov {
-            // The fault probabilities carried from the last epoch cap the
-            // weights the w-test starts from.
+            // A link the chain holds more likely faulty than not (predicted
+            // p > 1/2) starts the w-test set aside, at its cap; the others
+            // start at full weight, so the search still takes them one at a
+            // time (a cap just below 1 would mark every link as set aside).
+            let half = T::lit(0.5);
             for b in 0..B {
-                if markov_skip::<T, M, B>(rows, b) {
+                let pp = markov_predict(links.station_fault[b], rp);
+                if markov_skip::<T, M, B>(rows, b) || pp <= half {
                     continue;
                 }
-                let c = markov_weight(markov_predict(links.station_fault[b], rp), rp);
+                let c = markov_weight(pp, rp);
                 p_st[b] = if c < p_st[b] { c } else { p_st[b] };
             }
             for j in 0..L {
-                let c = markov_weight(markov_predict(links.peer_fault[j], rp), rp);
+                let pp = markov_predict(links.peer_fault[j], rp);
+                if pp <= half {
+                    continue;
+                }
+                let c = markov_weight(pp, rp);
                 p_pe[j] = if c < p_pe[j] { c } else { p_pe[j] };
             }
         }
@@ -901,13 +909,14 @@ fn markov_predict<T: Real>(p: T, rp: &crate::config::RobustParams<T>) -> T {
 
 /// `markov`: the fault probability after a w-statistic `t`, by Bayes with
 /// `t ~ N(0, 1)` (healthy) against `N(0, c^2)` (faulty, `c = fault_scale`):
-/// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`, bounded to +-30 (so that a
-/// link is never certain either way and the result is finite in `f32`);
+/// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`, bounded to +-15 (so that a
+/// link is never certain either way, in `f32` too: `1 / (1 + e^-15)` is
+/// below 1 there, `1 / (1 + e^-30)` is not);
 /// `exp` and `ln` are `libm`'s, so the host's `f32` track is the target's bit
 /// for bit.
 fn markov_update<T: Real>(prior: T, t: T, rp: &crate::config::RobustParams<T>) -> T {
     let c = rp.fault_scale;
-    let lim = T::lit(30.0);
+    let lim = T::lit(15.0);
     let odds = (prior / (T::one() - prior)).ln_portable()
         + t * t * T::lit(0.5) * (T::one() - T::one() / (c * c))
         - c.ln_portable();
@@ -984,8 +993,9 @@ mod tests {
         assert!(close(markov_update(0.5, 3.0, &rp), 0.8958942252836886));
         assert!(close(markov_update(1e-3, 2.0, &rp), 0.0007244740546330211));
         assert!(close(markov_update(0.999, 0.5, &rp), 0.9912326935414507));
-        // The bound: log-odds 30, not certainty; and no NaN from p = 0.
-        assert!(close(markov_update(0.5, 100.0, &rp), 0.9999999999999065));
+        // The bound: log-odds 15, not certainty (in f32 too); no NaN from p = 0.
+        assert!(close(markov_update(0.5, 100.0, &rp), 0.999999694097773));
+        assert!(markov_update(0.5f32, 100.0, &rp.cast::<f32>()) < 1.0);
         assert!(markov_update(0.0, 0.0, &rp) > 0.0);
         assert!(markov_update(0.5, f64::NAN, &rp) == 0.5);
         assert!(close(markov_weight(0.0, &rp), 1.0));

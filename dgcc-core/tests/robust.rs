@@ -358,7 +358,11 @@ fn the_containment_factorisation_is_the_content_check() {
         assert_eq!(ra.rejected.not_positive_definite, u32::from(bad));
         assert_eq!(rc.rejected.not_positive_definite, 0);
         assert_eq!(ra.weights, rc.weights);
-        assert_eq!(ra.containment, rc.containment);
+        // The refused sender reads 0 (refused) where the checked path, which
+        // never saw its message, reads 1 (not tested); the others agree.
+        let (ca, cc) = (ra.containment.unwrap(), rc.containment.unwrap());
+        assert_eq!(ca[..2], cc[..2]);
+        assert_eq!(ca[2], if bad { 0.0 } else { cc[2] });
         for (x, y) in [(&a[0], &b[0]), (&a[0], &c[0])] {
             assert_eq!(x.state().as_slice(), y.state().as_slice());
             assert_eq!(x.covariance().as_slice(), y.covariance().as_slice());
@@ -366,6 +370,17 @@ fn the_containment_factorisation_is_the_content_check() {
         // The refused message had no weight; the good one was fused.
         assert_eq!(ra.weights[2] == 0.0, bad, "{:?}", ra.weights);
     }
+    // A refused copy does not take its sender's place: a valid copy after
+    // it is fused, as when the content check refused the first.
+    let (mut a, _) = fresh();
+    let (mut c, _) = fresh();
+    let ra = a[0].fuse(&[msgs[0], msgs[1], npd, msgs[2]]).unwrap();
+    let rc = c[0].fuse(&[msgs[0], msgs[1], msgs[2]]).unwrap();
+    assert_eq!(ra.rejected.not_positive_definite, 1);
+    assert_eq!(ra.rejected.duplicate, 0);
+    assert_eq!(ra.weights, rc.weights);
+    assert!(ra.weights[2] > 0.0);
+    assert_eq!(a[0].state().as_slice(), c[0].state().as_slice());
 }
 
 #[test]
@@ -494,5 +509,8 @@ fn a_persistent_moderate_bias_stays_out_with_the_markov_chain() {
     assert!(on.0 < 0.02, "{on:?}");
     assert!(on.2 > 0.99, "{on:?}");
     assert!(on.3 > 0.99 && on.4 < 0.5, "released: {on:?}");
-    assert!(on.1 < off.1, "{on:?} vs {off:?}");
+    // Without the chain this bias passes the epoch-by-epoch test at nearly
+    // full weight and costs more than twice the error.
+    assert!(off.0 > 0.5, "{off:?}");
+    assert!(on.1 < 0.5 * off.1, "{on:?} vs {off:?}");
 }

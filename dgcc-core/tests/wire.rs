@@ -851,7 +851,11 @@ fn raw_receive_leaves_the_content_to_fusion() {
     );
     let mut bad = frame(&good);
     bad[3] ^= 0x40;
-    assert!(raw.receive_raw_into(&bad, &mut out).is_err());
+    assert!(matches!(
+        raw.receive_raw_into(&bad, &mut out),
+        Err(WireError::BadCrc | WireError::BadFraming)
+    ));
+    assert_eq!(out.sender, u8::MAX, "a refused frame empties the slot");
     assert_eq!(raw.drops().stale, 1);
     // The checked path refuses both for their content.
     assert_eq!(

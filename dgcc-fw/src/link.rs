@@ -66,11 +66,8 @@ impl Frame {
         rx: &mut wire::Receiver<L>,
         out: &mut Message<f32, N>,
     ) -> Result<(), LinkError> {
-        let r = rx.receive_raw_into::<f32, N>(&self.bytes[..self.len], out);
-        if r.is_err() {
-            out.sender = u8::MAX;
-        }
-        r.map_err(LinkError::Wire)
+        rx.receive_raw_into::<f32, N>(&self.bytes[..self.len], out)
+            .map_err(LinkError::Wire)
     }
 
     /// Decodes and checks the frame at receiver `rx` into `out`: a

@@ -75,9 +75,10 @@ fn run_config<const CFG: usize>(meter: &mut meter::Meter, slice: &slice::Slice) 
     use dgcc_core::{Checked, Message};
     let r = match (c.algo, c.uavs) {
         (Algorithm::SEkf, _) => swarm::run_sekf::<CFG, 3>(meter, slice),
-        (Algorithm::DgccRobust, _) => {
+        (Algorithm::DgccRobust, 3) => {
             swarm::run::<CFG, 3, 18, 7, Message<f32, 18>>(meter, slice, c.algo, CFG == 0)
         }
+        (Algorithm::DgccRobust, _) => Err(swarm::fail("dgcc-robust runs at L = 3 only", 0, 0)),
         (_, 2) => swarm::run::<CFG, 2, 12, 6, Checked<f32, 12>>(meter, slice, c.algo, false),
         (_, 4) => swarm::run::<CFG, 4, 24, 8, Checked<f32, 24>>(meter, slice, c.algo, false),
         _ => swarm::run::<CFG, 3, 18, 7, Checked<f32, 18>>(meter, slice, c.algo, CFG == 0),

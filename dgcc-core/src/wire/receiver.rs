@@ -167,13 +167,18 @@ impl<const L: usize> Receiver<L> {
     /// which must follow. For dgcc-robust, whose containment test
     /// factorises every neighbour's information matrix anyway: its
     /// factorisation is then the only one (one 18 x 18 Cholesky per message
-    /// fewer). A message refused there still advanced its sender's epoch here.
+    /// fewer). A message refused there still advanced its sender's epoch
+    /// here and counts in [`Receiver::accepted`]. On `Err` the slot's sender
+    /// is set to 255, which no swarm has, so fusing it is refused.
     pub fn receive_raw_into<T: WireScalar, const N: usize>(
         &mut self,
         frame: &[u8],
         out: &mut Message<T, N>,
     ) -> Result<(), WireError> {
         let r = self.check(frame, out, false);
+        if r.is_err() {
+            out.sender = u8::MAX;
+        }
         self.count(r)
     }
 

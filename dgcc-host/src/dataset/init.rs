@@ -12,13 +12,13 @@
 //!    converged point, and, if it changed, the iteration is run again from
 //!    there with the new reference (once).
 //!
-//!    **Start point** [choice] "above the network": the centroid (E, N) of the
+//!    **Start point** \[choice\] "above the network": the centroid (E, N) of the
 //!    stations used in the fix, at their mean height plus
 //!    [`InitOptions::start_height_m`] (4000 m). Starting above the stations
 //!    keeps the iteration away from the mirror solution below the (nearly
 //!    coplanar) station plane.
 //!
-//!    **Mirror** [choice]: the stations being nearly coplanar, the reflection
+//!    **Mirror** \[choice\]: the stations being nearly coplanar, the reflection
 //!    of the solution through their plane is an almost exact local minimum.
 //!    A converged point more than 100 m below the lowest station is taken for
 //!    it: the iteration is run again from its reflection about the stations'

@@ -5,7 +5,7 @@
 //! first non-space character is `#` are skipped (also before the header) but
 //! still counted in line numbers. The first other line is the header.
 //!
-//! Header [choice]: columns are matched **by name**, so any order is accepted
+//! Header \[choice\]: columns are matched **by name**, so any order is accepted
 //! (the documented order is what the writer writes); every documented column
 //! must be present exactly once and no other column may appear.
 //!

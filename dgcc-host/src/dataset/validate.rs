@@ -2,7 +2,7 @@
 //! [`Dataset::validate`] (locations as [`write_dataset`](super::write_dataset)
 //! would write them).
 //!
-//! Time rule [choice]: within one file, every row of an epoch has the same
+//! Time rule \[choice\]: within one file, every row of an epoch has the same
 //! `t_s` (bit-exact); across files (ub, uu, truth) the `t_s` of an epoch may
 //! differ by at most [`CROSS_FILE_TIME_TOL_S`] (different writers may round
 //! differently). Over all files, `t_s` strictly increases with the epoch.

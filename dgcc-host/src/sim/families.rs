@@ -51,7 +51,7 @@ pub const MULTI_UU_WINDOW: [u32; 2] = [2500, 3000];
 pub const NLOS_UAV: usize = 1;
 /// faults-nlos: the station of the NLOS episode: BS5 (33 km east of BS0),
 /// a station no other family faults. On the paper route of spec §9
-/// [revised] (search pattern inside the hull of BS0-BS3) it is the station
+/// \[revised\] (search pattern inside the hull of BS0-BS3) it is the station
 /// farthest from UAV2 in [`NLOS_WINDOW`] (about 47 km) and the lowest
 /// (about 5.5 deg elevation), where NLOS and multipath are most plausible.
 pub const NLOS_STATION: usize = 5;

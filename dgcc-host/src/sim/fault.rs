@@ -3,7 +3,7 @@
 //! range row, drawn from the fault streams of [`super::rng`].
 //!
 //! The simulator ([`super::rows`]) and the replay's Monte Carlo redraw
-//! ([`super::replay`]) both inject through [`FaultDraws::error`], so a redraw
+//! ([`super::replay`]) both inject through `FaultDraws::error`, so a redraw
 //! with a dataset's seed and run reproduces the simulator's faulted rows
 //! bit for bit. Every kind has its own streams, apart from the nominal
 //! noise streams; so adding a fault to a row never changes another row or

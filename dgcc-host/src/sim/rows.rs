@@ -5,7 +5,7 @@
 //!   range plus N(0, `sigma_ub_m`^2) (2.0 m).
 //! * U-U: for every ordered pair (i, j), i != j, UAV i's own row
 //!   `uu(uav = i, peer = j)`: the true distance plus N(0, `sigma_uu_m`^2)
-//!   (1.5 m), its own draw (spec §9 [choice]).
+//!   (1.5 m), its own draw (spec §9 \[choice\]).
 //!
 //! All draws come from [`super::rng`] with the Monte Carlo key `(seed, run)`:
 //! the base noise of a row depends only on (seed, run, epoch, uav,
