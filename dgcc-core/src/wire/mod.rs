@@ -12,9 +12,9 @@
 //! replay rule of signed frames ([`Receiver::set_counter_floor`]) and the
 //! threat model are documented in `docs/wire.md`.
 //!
-//! One module each: [`checksum`] (the CRC-32), [`cobs`] (the COBS writer),
-//! [`encode`] (frames out), [`decode`] (frames in: COBS, CRC, payload) and
-//! [`receiver`] (the replay-protected receiving end); this file holds the
+//! One module each: `checksum` (the CRC-32), `cobs` (the COBS writer),
+//! `encode` (frames out), `decode` (frames in: COBS, CRC, payload) and
+//! `receiver` (the replay-protected receiving end); this file holds the
 //! sizes, the scalar trait, the key and the error and counter types.
 
 mod checksum;
