@@ -352,8 +352,7 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
 /// (spec §11 \[design\]): for every UAV block u (its 3 positions and 3
 /// velocities) `d2_u = dx_u^T (P_own,u + P_msg,u)^-1 dx_u` with
 /// `dx = x_msg - x_own`, `P_msg = Y^-1`; the scale is `min(1, chi2 / max_u d2_u)` (1 for
-/// a consistent message, continuous above the level), with the largest
-/// `d2_u`. The factorisation of `Y` is the content check's
+/// a consistent message, continuous above the level). The factorisation of `Y` is the content check's
 /// ([`Message::check_content`]): a message whose `Y` is not positive
 /// definite gives [`Containment::NotPositiveDefinite`] (fusion rejects it,
 /// as the content check would have); a block covariance that is not
@@ -364,7 +363,7 @@ pub(crate) fn containment_scale<T: Real, const N: usize>(
     p_own: &SMatrix<T, N, N>,
     msg: &Message<T, N>,
     chi2: T,
-) -> Result<(T, T), Containment> {
+) -> Result<T, Containment> {
     // Only the 6 x 6 UAV blocks of P_msg = Y^-1 are needed: from
     // V = L^-T (Y = L L^T), P_msg[i, j] = sum_{k >= max(i, j)} V[i, k] V[j, k],
     // which is half the work of the whole inverse.
@@ -389,7 +388,6 @@ pub(crate) fn containment_scale<T: Real, const N: usize>(
                 c[(b, a)] = e;
             }
         }
-        symmetrize(&mut c);
         if !cholesky(&mut c) {
             return Err(Containment::Untestable);
         }
@@ -402,8 +400,7 @@ pub(crate) fn containment_scale<T: Real, const N: usize>(
             worst = d2;
         }
     }
-    let scale = if worst > chi2 { chi2 / worst } else { T::one() };
-    Ok((scale, worst))
+    Ok(if worst > chi2 { chi2 / worst } else { T::one() })
 }
 
 /// Why [`containment_scale`] gave no scale.

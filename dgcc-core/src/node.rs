@@ -698,7 +698,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                     // positive-definiteness check (a refused message does
                     // not take its sender's place: a later copy may).
                     match containment_scale(&self.x, &self.p, msg, rp.containment_chi2) {
-                        Ok((c, _)) => scale[s] = c,
+                        Ok(c) => scale[s] = c,
                         Err(Containment::Untestable) => scale[s] = T::zero(),
                         Err(Containment::NotPositiveDefinite) => {
                             scale[s] = T::zero();

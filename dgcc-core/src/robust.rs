@@ -420,26 +420,27 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
             }
         }
         if rp.markov {
-            // A link the chain holds more likely faulty than not (predicted
-            // p > 1/2) starts the w-test set aside, at its cap; the others
-            // start at full weight, so the search still takes them one at a
-            // time (a cap just below 1 would mark every link as set aside).
+            // One epoch of the chain for every link (the reference's is
+            // frozen: see markov_skip). A link the chain holds more likely
+            // faulty than not (predicted p > 1/2) starts the w-test set
+            // aside, at its cap; the others start at full weight, so the
+            // search still takes them one at a time (a cap just below 1
+            // would mark every link as set aside).
             let half = T::lit(0.5);
             for b in 0..B {
-                let pp = markov_predict(links.station_fault[b], rp);
-                if markov_skip::<T, M, B>(rows, b) || pp <= half {
+                if markov_skip::<T, M, B>(rows, b) {
                     continue;
                 }
-                let c = markov_weight(pp, rp);
-                p_st[b] = if c < p_st[b] { c } else { p_st[b] };
+                st_fault[b] = markov_predict(st_fault[b], rp);
+                if st_fault[b] > half {
+                    lower_to(&mut p_st[b], markov_weight(st_fault[b], rp));
+                }
             }
             for j in 0..L {
-                let pp = markov_predict(links.peer_fault[j], rp);
-                if pp <= half {
-                    continue;
+                pe_fault[j] = markov_predict(pe_fault[j], rp);
+                if pe_fault[j] > half {
+                    lower_to(&mut p_pe[j], markov_weight(pe_fault[j], rp));
                 }
-                let c = markov_weight(pp, rp);
-                p_pe[j] = if c < p_pe[j] { c } else { p_pe[j] };
             }
         }
         tests = joint_weights(rows, &proj.hph, &st_var, &pe_var, rp, (&p_st, &p_pe))?;
@@ -447,21 +448,21 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
         w_pe = tests.w_pe;
         if rp.markov {
             // This epoch's joint w of each link updates its fault probability,
-            // which caps its weight (not the reference's: see markov_skip).
+            // which caps its weight.
             for b in 0..B {
-                let pp = markov_predict(links.station_fault[b], rp);
                 if markov_skip::<T, M, B>(rows, b) {
                     continue;
                 }
-                st_fault[b] = tests.t_st[b].map_or(pp, |t| markov_update(pp, t, rp));
-                let c = markov_weight(st_fault[b], rp);
-                w_st[b] = if c < w_st[b] { c } else { w_st[b] };
+                if let Some(t) = tests.t_st[b] {
+                    st_fault[b] = markov_update(st_fault[b], t, rp);
+                }
+                lower_to(&mut w_st[b], markov_weight(st_fault[b], rp));
             }
             for j in 0..L {
-                let pp = markov_predict(links.peer_fault[j], rp);
-                pe_fault[j] = tests.t_pe[j].map_or(pp, |t| markov_update(pp, t, rp));
-                let c = markov_weight(pe_fault[j], rp);
-                w_pe[j] = if c < w_pe[j] { c } else { w_pe[j] };
+                if let Some(t) = tests.t_pe[j] {
+                    pe_fault[j] = markov_update(pe_fault[j], t, rp);
+                }
+                lower_to(&mut w_pe[j], markov_weight(pe_fault[j], rp));
             }
         }
         // What feeds the persistent-bias means: each link against the
@@ -899,6 +900,13 @@ fn hph_relative<T: Real, const N: usize, const M: usize>(
 /// at once; its faults stay with the joint test, epoch by epoch.
 fn markov_skip<T: Real, const M: usize, const B: usize>(rows: &Rows<T, M>, b: usize) -> bool {
     rows.reference.is_some_and(|r| usize::from(r) % B == b)
+}
+
+/// `*w = min(*w, c)`.
+fn lower_to<T: Real>(w: &mut T, c: T) {
+    if c < *w {
+        *w = c;
+    }
 }
 
 /// `markov`: the fault probability one epoch on,
