@@ -420,6 +420,7 @@ mod tests {
                         0.0
                     };
                     ub.push(UbRow {
+                        t_meas_s: None,
                         epoch,
                         t_s,
                         uav,
@@ -430,6 +431,7 @@ mod tests {
             }
         }
         Dataset {
+            alt: None,
             meta: Meta {
                 format_version: 1,
                 name: "init-test".into(),

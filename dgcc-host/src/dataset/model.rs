@@ -9,9 +9,12 @@
 /// is a replay, periods and declared faults.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Meta {
-    /// 1 or 2. Version 2 is version 1 plus `[[fault]]` entries: a dataset
-    /// with faults must be version 2, one without may be either (the
-    /// simulator writes 1 then, so fault-free datasets read as before).
+    /// 1, 2 or 3. Version 2 is version 1 plus `[[fault]]` entries; version
+    /// 3 is version 2 plus the optional `t_meas_s` column of `ub.csv` and
+    /// `uu.csv`. A dataset must carry at least the version of what it uses,
+    /// and the writer writes the lowest such version (so datasets without
+    /// faults or time tags read and write as before). `alt.csv` is an
+    /// optional file of any version.
     pub format_version: u32,
     pub name: String,
     /// Epoch rate in Hz (> 0); the nominal epoch period is `1 / rate_hz`.
@@ -46,10 +49,12 @@ impl Meta {
     }
 }
 
-/// Lowest and highest `format_version` the reader knows.
-pub const FORMAT_VERSIONS: [u32; 2] = [1, 2];
+/// The `format_version`s the reader knows.
+pub const FORMAT_VERSIONS: [u32; 3] = [1, 2, 3];
 /// The first format version with `[[fault]]` entries.
 pub const FAULTS_FORMAT_VERSION: u32 = 2;
+/// The first format version with `t_meas_s` columns in `ub.csv` / `uu.csv`.
+pub const TIME_TAGS_FORMAT_VERSION: u32 = 3;
 
 /// A declared fault: the rows it hits (`target`), in which epochs
 /// (`epochs`, ascending, non-overlapping half-open windows), how (`kind`),
@@ -277,6 +282,9 @@ pub struct UbRow {
     pub station: usize,
     /// Corrected range in metres (finite, > 0).
     pub range_m: f64,
+    /// The range's own measurement time, s (`t_meas_s`, format version 3);
+    /// `None`: taken at `t_s`.
+    pub t_meas_s: Option<f64>,
 }
 
 /// A U-U range row of `uu.csv`: the copy UAV `uav` holds of its link to `peer`.
@@ -288,6 +296,36 @@ pub struct UuRow {
     pub peer: usize,
     /// Two-way range in metres (finite, > 0).
     pub range_m: f64,
+    /// The range's own measurement time, s (`t_meas_s`, format version 3);
+    /// `None`: taken at `t_s`.
+    pub t_meas_s: Option<f64>,
+}
+
+impl UbRow {
+    /// The measurement time: `t_meas_s`, or `t_s` without it.
+    pub fn t_meas(&self) -> f64 {
+        self.t_meas_s.unwrap_or(self.t_s)
+    }
+}
+
+impl UuRow {
+    /// The measurement time: `t_meas_s`, or `t_s` without it.
+    pub fn t_meas(&self) -> f64 {
+        self.t_meas_s.unwrap_or(self.t_s)
+    }
+}
+
+/// An `alt.csv` row: a height observation of UAV `uav` (barometer, radar or
+/// laser altimeter) at epoch `epoch`, in the site frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AltRow {
+    pub epoch: u32,
+    pub t_s: f64,
+    pub uav: usize,
+    /// Observed height `u`, m (finite).
+    pub u_m: f64,
+    /// Its a-priori standard deviation, m (finite, > 0).
+    pub std_m: f64,
 }
 
 /// Position and velocity of one UAV (ENU, m and m/s): the core's type in
@@ -314,4 +352,7 @@ pub struct Dataset {
     pub init: Option<Vec<Kinematic>>,
     /// `truth.csv`, when present.
     pub truth: Option<Vec<TruthRow>>,
+    /// `alt.csv`, when present: sorted by (epoch, uav), at most one row per
+    /// UAV and epoch.
+    pub alt: Option<Vec<AltRow>>,
 }

@@ -84,6 +84,7 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
         None => None,
     };
     Ok(Dataset {
+        alt: None,
         meta,
         site,
         ub,
@@ -404,6 +405,7 @@ fn parse_ub(
     let mut out = Vec::with_capacity(csv.rows.len());
     csv.each(|r| {
         let row = UbRow {
+            t_meas_s: None,
             epoch: r.epoch(0)?,
             t_s: r.num(1)?,
             uav: r.id(2)?,
@@ -424,6 +426,7 @@ fn parse_uu(text: &str, uavs: usize, clock: &mut Clock) -> Result<Vec<UuRow>, Da
     let mut out = Vec::with_capacity(csv.rows.len());
     csv.each(|r| {
         let row = UuRow {
+            t_meas_s: None,
             epoch: r.epoch(0)?,
             t_s: r.num(1)?,
             uav: r.id(2)?,

@@ -223,6 +223,7 @@ fn header_columns_are_matched_by_name() {
     assert_eq!(
         ds.ub[2],
         UbRow {
+            t_meas_s: None,
             epoch: 0,
             t_s: 0.0,
             uav: 1,
@@ -1355,6 +1356,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
             for &station in &ids {
                 if rng.random_bool(0.7) {
                     ub.push(UbRow {
+                        t_meas_s: None,
                         epoch,
                         t_s: t,
                         uav,
@@ -1366,6 +1368,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
             for peer in 0..uavs {
                 if peer != uav && rng.random_bool(0.6) {
                     uu.push(UuRow {
+                        t_meas_s: None,
                         epoch,
                         t_s: t,
                         uav,
@@ -1406,6 +1409,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
         Vec::new()
     };
     Dataset {
+        alt: None,
         meta: Meta {
             format_version: if faults.is_empty() { 1 } else { 2 },
             name: any_text(&mut rng),

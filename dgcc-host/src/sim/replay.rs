@@ -276,6 +276,7 @@ fn recorded_ub(cfg: &ReplayConfig, truth: &[TruthRow]) -> Vec<UbRow> {
                 range += a.base_m + a.amp_m * s * s;
             }
             rows.push(UbRow {
+                t_meas_s: None,
                 epoch: k,
                 t_s: r.t_s,
                 uav: i,
@@ -336,6 +337,7 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
     for r in &truth {
         for peer in (0..UAVS).filter(|&p| p != r.uav) {
             uu.push(UuRow {
+                t_meas_s: None,
                 epoch: r.epoch,
                 t_s: r.t_s,
                 uav: r.uav,
@@ -347,6 +349,7 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
     let mut faults = cfg.anomaly.faults();
     faults.extend(cfg.uu_fault.iter().cloned());
     let mut ds = Dataset {
+        alt: None,
         meta: Meta {
             format_version: if faults.is_empty() {
                 1

@@ -91,6 +91,7 @@ pub fn ub_rows(
                 continue;
             }
             rows.push(UbRow {
+                t_meas_s: None,
                 epoch: k,
                 t_s: r.t_s,
                 uav: i,
@@ -172,6 +173,7 @@ pub fn uu_rows(
                     continue;
                 }
                 rows.push(UuRow {
+                    t_meas_s: None,
                     epoch: k,
                     t_s: a.t_s,
                     uav: i,

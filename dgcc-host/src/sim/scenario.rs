@@ -281,6 +281,7 @@ pub fn simulate_on_truth(
         .map(|f| Fault { status, ..f })
         .collect();
     Ok(Dataset {
+        alt: None,
         meta: Meta {
             format_version: if faults.is_empty() {
                 1

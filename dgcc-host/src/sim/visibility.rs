@@ -300,6 +300,7 @@ mod tests {
     /// Two stations at the origin and 10 km east (heights 0), one UAV.
     fn tiny(truth: &[(u32, [f64; 3])], ub: &[(u32, usize)]) -> Dataset {
         Dataset {
+            alt: None,
             meta: Meta {
                 format_version: 1,
                 name: "tiny".into(),
@@ -327,6 +328,7 @@ mod tests {
             ub: ub
                 .iter()
                 .map(|&(epoch, station)| UbRow {
+                    t_meas_s: None,
                     epoch,
                     t_s: f64::from(epoch) / 10.0,
                     uav: 0,
