@@ -221,6 +221,9 @@ pub struct Params<T> {
     pub min_predicted_range_m: T,
     /// The switches and constants of [`Algorithm::DgccRobust`] (unused by the eight).
     pub robust: RobustParams<T>,
+    /// The height aid's sensor-offset model (used only when height
+    /// observations are given, [`crate::Node::update_with_height`]).
+    pub height: crate::height::HeightParams<T>,
 }
 
 /// The mechanisms of [`Algorithm::DgccRobust`], each a switch (defaults: all
@@ -485,6 +488,7 @@ impl<T: Real> Default for Params<T> {
             max_range_m: T::lit(1e6),
             min_predicted_range_m: T::lit(1e-3),
             robust: RobustParams::default(),
+            height: crate::height::HeightParams::default(),
         }
     }
 }
@@ -547,6 +551,9 @@ impl<T: Real> Params<T> {
                 return Err(err);
             }
         }
+        if !self.height.valid() {
+            return Err(ConfigError::Height);
+        }
         self.robust.validate()
     }
 
@@ -590,6 +597,7 @@ impl<T: Real> Params<T> {
             max_range_m: c(self.max_range_m),
             min_predicted_range_m: c(self.min_predicted_range_m),
             robust: self.robust.cast(),
+            height: self.height.cast(),
         }
     }
 }

@@ -39,6 +39,8 @@ pub enum ConfigError {
     RangeGuards,
     /// A field of `RobustParams` is out of its stated range.
     Robust,
+    /// A field of `HeightParams` is negative or not finite.
+    Height,
 }
 
 impl core::fmt::Display for ConfigError {
@@ -63,6 +65,7 @@ impl core::fmt::Display for ConfigError {
             ConfigError::MccSigma => "mcc_sigma must be finite and positive",
             ConfigError::RangeGuards => "range guards must be positive with min < max",
             ConfigError::Robust => "a robust parameter is out of its stated range",
+            ConfigError::Height => "a height-aid parameter is negative or not finite",
         })
     }
 }

@@ -46,6 +46,7 @@
 mod config;
 mod error;
 mod fmt;
+mod height;
 mod kernels;
 mod motion;
 mod node;
@@ -66,6 +67,7 @@ pub use config::{
 };
 pub use error::{ConfigError, Error};
 pub use fusion::{Checked, CheckedRef, Incoming, Message, Rejection, Rejections};
+pub use height::{HeightDrop, HeightObs, HeightParams, HeightReport};
 pub use node::{
     Estimate, FuseOutcome, FuseReport, GroupReport, Kinematic, Node, PredictReport, UpdateOutcome,
     UpdateReport,

@@ -13,6 +13,7 @@ use crate::fusion::{
     Checked, Containment, FastCiFailure, Incoming, Message, Rejection, Rejections,
     containment_scale, fast_ci, fast_ci_scaled,
 };
+use crate::height::{HeightObs, HeightReport, Offset};
 use crate::motion;
 use crate::noise;
 use crate::observation::{self, Guards, LinkReport, UbRange, UuRange};
@@ -101,6 +102,8 @@ pub struct UpdateReport<T, const L: usize, const B: usize> {
     pub iterations: Option<Iterations>,
     /// DGCC-Robust: weights, link sigmas and inflation per link.
     pub robust: Option<RobustReport<T, L, B>>,
+    /// The height row, when one was given ([`Node::update_with_height`]).
+    pub height: Option<HeightReport<T>>,
 }
 
 /// Whether fusion was applied.
@@ -174,6 +177,9 @@ pub struct Node<T, const L: usize, const N: usize, const B: usize, const M: usiz
     adaptive: Adaptive<T>,
     vb: VbState<T, M>,
     links: LinkNoise<T, L, B>,
+    /// The height sensor's offset beside the state (unstarted until the
+    /// first height observation).
+    offset: Offset<T, N>,
 }
 
 /// The type of a node for `L` UAVs and `B` stations:
@@ -254,6 +260,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             adaptive: Adaptive::default(),
             vb: VbState::default(),
             links: LinkNoise::new(params.s0_uu(), params.s0_ub()),
+            offset: Offset::default(),
         })
     }
 
@@ -272,6 +279,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                 }
                 let gap = t_s - t_prev;
                 motion::predict(&mut self.x, &mut self.p, gap, &self.params);
+                self.offset.predict(gap, &self.params.height);
                 PredictReport::Propagated { gap_s: gap }
             }
         };
@@ -288,6 +296,21 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         &mut self,
         uu: &[UuRange<T>],
         ub: &[UbRange<T>],
+    ) -> Result<UpdateReport<T, L, B>, Error> {
+        self.update_with_height(uu, ub, None)
+    }
+
+    /// [`Node::update`] with this UAV's height observation of the epoch, if
+    /// any (the height aid, [`crate::height`]): one more row, applied after
+    /// the ranges, with the sensor's offset estimated beside the state. A
+    /// height row alone (no usable range) still updates. Without a height
+    /// observation this is [`Node::update`] exactly (the offset is only
+    /// propagated).
+    pub fn update_with_height(
+        &mut self,
+        uu: &[UuRange<T>],
+        ub: &[UbRange<T>],
+        height: Option<HeightObs<T>>,
     ) -> Result<UpdateReport<T, L, B>, Error> {
         if self.phase != Phase::Predicted {
             return Err(Error::OutOfOrder);
@@ -320,16 +343,28 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             outcome: UpdateOutcome::Skipped(SkipReason::NoObservations),
             iterations: None,
             robust: None,
+            height: None,
         };
         if rows.is_empty() {
             if self.variant.local == LocalUpdate::VariationalBayes {
                 self.vb.layout = None;
             }
-            self.refactor();
+            match height {
+                None => self.refactor(),
+                Some(obs) => {
+                    let mut p_new = self.p;
+                    self.commit(
+                        Err(SkipReason::NoObservations),
+                        &mut p_new,
+                        &mut report,
+                        Some(&obs),
+                    );
+                }
+            }
             return Ok(report);
         }
         if self.variant.local == LocalUpdate::Robust {
-            return Ok(self.update_robust(&mut rows, report));
+            return Ok(self.update_robust(&mut rows, report, height.as_ref()));
         }
         let p = &self.params;
         let proj = Projection::new(&self.p, &rows);
@@ -408,19 +443,29 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         };
         report.uu = group(rows.uu_len(), sig_uu, steps.0);
         report.ub = group(rows.ub_len(), sig_ub, steps.1);
-        self.commit(result, &p_new, &mut report);
+        self.commit(result, &mut p_new, &mut report, height.as_ref());
         Ok(report)
     }
 
     /// Applies a local posterior if it is SPD (spec §6 checks it before
     /// fusion; S-EKF never fuses). A posterior that fails is discarded: the
     /// prior takes its place, which is the spec's fallback, reported as a skip.
+    ///
+    /// A height observation is applied here, on the posterior of the range
+    /// rows (or on the prior when there were none); if the posterior then
+    /// fails its check, the offset returns to its prior too.
     fn commit(
         &mut self,
         result: Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason>,
-        p_new: &SMatrix<T, N, N>,
+        p_new: &mut SMatrix<T, N, N>,
         report: &mut UpdateReport<T, L, B>,
+        height: Option<&HeightObs<T>>,
     ) {
+        let offset_prior = self.offset;
+        let result = match height {
+            None => result,
+            Some(obs) => self.height_row(result, p_new, report, obs),
+        };
         let result = result.and_then(|(post, it)| {
             if crate::kernels::cholesky_into(p_new, &mut self.factor) {
                 Ok((post, it))
@@ -439,9 +484,64 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             Err(reason) => {
                 alert!("uav {}: update skipped", self.id);
                 report.outcome = UpdateOutcome::Skipped(reason);
+                self.offset = offset_prior;
                 self.refactor();
             }
         }
+    }
+
+    /// The height row on the range rows' posterior (`result`, `p_new`), or
+    /// on the prior when the epoch had no rows: maps the offset's
+    /// cross-covariance through the range update, then applies the row.
+    fn height_row(
+        &mut self,
+        result: Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason>,
+        p_new: &mut SMatrix<T, N, N>,
+        report: &mut UpdateReport<T, L, B>,
+        obs: &HeightObs<T>,
+    ) -> Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason> {
+        let (mut post, it, from_prior) = match result {
+            Ok((post, it)) => {
+                // The prior as the update used it (dgcc-robust inflates it in place).
+                self.offset.through_update(&self.p, p_new, &post.dx);
+                (post, it, false)
+            }
+            Err(SkipReason::NoObservations) => {
+                *p_new = self.p;
+                let post = Posterior {
+                    dx: SVector::zeros(),
+                    r: SMatrix::zeros(),
+                };
+                (post, None, true)
+            }
+            Err(reason) => {
+                report.height = Some(HeightReport {
+                    dropped: Some(crate::height::HeightDrop::UpdateSkipped),
+                    sigma_m: obs.std_m,
+                    innovation_m: T::zero(),
+                    weight: T::one(),
+                    bias_m: self.offset.b,
+                    bias_std_m: self.offset.s.sqrt(),
+                });
+                return Err(reason);
+            }
+        };
+        let rep = self.offset.update(
+            self.id,
+            obs,
+            &self.x,
+            &mut post.dx,
+            p_new,
+            &self.variant,
+            &self.params,
+        );
+        let dropped = rep.dropped.is_some();
+        report.height = Some(rep);
+        if from_prior && dropped {
+            // Neither a range nor the height: nothing was observed.
+            return Err(SkipReason::NoObservations);
+        }
+        Ok((post, it))
     }
 
     /// The local update of DGCC-Robust ([`crate::robust`]): per-link noise,
@@ -451,6 +551,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         &mut self,
         rows: &mut observation::Rows<T, M>,
         mut report: UpdateReport<T, L, B>,
+        height: Option<&HeightObs<T>>,
     ) -> UpdateReport<T, L, B> {
         let mut p_new = SMatrix::<T, N, N>::zeros();
         let mut rr = RobustReport::default();
@@ -503,7 +604,12 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         report.uu = group(rows.uu_len(), sig_uu);
         report.ub = group(rows.ub_len(), sig_ub);
         report.robust = Some(rr);
-        self.commit(result.map(|post| (post, None)), &p_new, &mut report);
+        self.commit(
+            result.map(|post| (post, None)),
+            &mut p_new,
+            &mut report,
+            height,
+        );
         report
     }
 
@@ -757,6 +863,8 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             Ok(x) => {
                 self.x = x;
                 report.outcome = FuseOutcome::Fused;
+                let w_own = report.weights.get(self.id).copied().unwrap_or(T::zero());
+                self.offset.through_fusion(&self.factor, &self.p, w_own);
             }
             Err(failure) => {
                 if failure == FastCiFailure::NonFinite {
@@ -770,6 +878,20 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             }
         }
         Ok(report)
+    }
+
+    /// The height sensor's offset estimate and its variance (m, m^2), once
+    /// a height observation has started it ([`Node::update_with_height`]).
+    pub fn height_offset(&self) -> Option<(T, T)> {
+        self.offset
+            .started
+            .then_some((self.offset.b, self.offset.s))
+    }
+
+    /// The offset's cross-covariance with the state, `Cov(x, b)` (m^2 and
+    /// m^2/s), once started.
+    pub fn height_cross_covariance(&self) -> Option<&SVector<T, N>> {
+        self.offset.started.then_some(&self.offset.c)
     }
 
     /// This UAV's estimate of itself (spec §6a): after fusion for a

@@ -138,6 +138,14 @@ pub struct ParamArgs {
     /// Predicted ranges below this are dropped, m.
     #[arg(long, default_value_t = Params::<f64>::default().min_predicted_range_m)]
     pub min_predicted_range_m: f64,
+    /// Height aid (`--height`): std of the height sensor's offset at its
+    /// first observation, m (0 with `--height-bias-rw 0`: no offset, e.g. a
+    /// laser altimeter).
+    #[arg(long, default_value_t = Params::<f64>::default().height.bias_std0_m)]
+    pub height_bias_std0: f64,
+    /// Height aid: random walk of the sensor's offset, m per sqrt(s).
+    #[arg(long, default_value_t = Params::<f64>::default().height.bias_rw)]
+    pub height_bias_rw: f64,
 }
 
 impl ParamArgs {
@@ -165,6 +173,10 @@ impl ParamArgs {
             max_range_m: self.max_range_m,
             min_predicted_range_m: self.min_predicted_range_m,
             robust: Default::default(),
+            height: dgcc_core::HeightParams {
+                bias_std0_m: self.height_bias_std0,
+                bias_rw: self.height_bias_rw,
+            },
         };
         p.validate().map_err(|e| {
             format!("invalid filter parameters: {e:?} (see dgcc run --help for the ranges)")
