@@ -14,7 +14,8 @@
 //! S-EKF is one single-UAV node per UAV (`L = 1`, U-B rows only, no fusion).
 
 use dgcc_core::{
-    Algorithm, Estimate, FuseOutcome, GroupReport, Params, Site, UbRange, UpdateOutcome, UuRange,
+    Algorithm, Estimate, FuseOutcome, GroupReport, HeightObs, HeightReport, Params, Site, UbRange,
+    UpdateOutcome, UuRange,
 };
 
 use crate::dataset::{Dataset, InitError, Kinematic, UuRow, least_squares_init};
@@ -62,6 +63,9 @@ pub enum EngineError {
         /// The dataset's UAV count.
         uavs: usize,
     },
+    /// The height aid was asked for on a dataset without `alt.csv`.
+    #[error("the height aid (--height) needs alt.csv, and the dataset has none")]
+    NoHeightRows,
 }
 
 /// One processed epoch: its counter and time (its rows are
@@ -92,6 +96,11 @@ pub struct Prepared {
     /// `uu[uu_off[e * L + i]..uu_off[e * L + i + 1]]` are UAV i's rows of epoch e.
     uu_off: Vec<usize>,
     ub_off: Vec<usize>,
+    /// `alt.csv` by (processed epoch, UAV) slot, when the dataset has it
+    /// (a height row at an epoch without any range row is not processed).
+    alt: Option<Vec<Option<HeightObs<f64>>>>,
+    /// The height aid is on: [`Prepared::height`] hands the rows out.
+    height: bool,
 }
 
 impl Prepared {
@@ -159,6 +168,29 @@ impl Prepared {
                 range_m: r.range_m,
             });
         }
+        let alt = match &ds.alt {
+            None => None,
+            Some(rows) => {
+                let mut a = vec![None; slots];
+                for r in rows {
+                    if r.uav >= uavs {
+                        return Err(EngineError::UnknownUav {
+                            epoch: r.epoch,
+                            uav: r.uav,
+                            uavs,
+                        });
+                    }
+                    let e = keys.partition_point(|k| k.0 < r.epoch);
+                    if keys.get(e).is_some_and(|k| k.0 == r.epoch) {
+                        a[e * uavs + r.uav] = Some(HeightObs {
+                            u_m: r.u_m,
+                            std_m: r.std_m,
+                        });
+                    }
+                }
+                Some(a)
+            }
+        };
         let (mut uu, mut ub) = (Vec::new(), Vec::new());
         let (mut uu_off, mut ub_off) = (vec![0], vec![0]);
         for (a, b) in uu_b.iter_mut().zip(ub_b.iter_mut()) {
@@ -181,7 +213,36 @@ impl Prepared {
             ub,
             uu_off,
             ub_off,
+            alt,
+            height: false,
         })
+    }
+
+    /// Switches the height aid on or off for every run of this dataset
+    /// (off by default: the paper's algorithms see only the ranges). On
+    /// needs `alt.csv`.
+    pub fn set_height(&mut self, on: bool) -> Result<(), EngineError> {
+        if on && self.alt.is_none() {
+            return Err(EngineError::NoHeightRows);
+        }
+        self.height = on;
+        Ok(())
+    }
+
+    /// Whether the height aid is on.
+    pub fn height_on(&self) -> bool {
+        self.height
+    }
+
+    /// UAV `uav`'s height observation of processed epoch index `e`, when
+    /// the aid is on and the dataset has one.
+    pub fn height(&self, e: usize, uav: usize) -> Option<HeightObs<f64>> {
+        if !self.height {
+            return None;
+        }
+        self.alt
+            .as_ref()
+            .and_then(|a| a.get(e * self.uavs + uav).copied().flatten())
     }
 
     /// UAV `uav`'s U-U rows of processed epoch index `e`.
@@ -274,6 +335,8 @@ pub struct Output {
     pub uu: Option<GroupReport<f64>>,
     /// U-B group of its update.
     pub ub: Option<GroupReport<f64>>,
+    /// Its height row, when the aid is on and the epoch had one.
+    pub height: Option<HeightReport<f64>>,
 }
 
 /// Counts of the events of a run.
@@ -326,7 +389,7 @@ fn run_single(
         for (uav, node) in nodes.iter_mut().enumerate() {
             node.predict(ep.epoch, ep.t_s).map_err(EngineError::Core)?;
             let rep = node
-                .update(&[], prep.ub(e, uav))
+                .update_with_height(&[], prep.ub(e, uav), prep.height(e, uav))
                 .map_err(EngineError::Core)?;
             if rep.outcome != UpdateOutcome::Updated {
                 counts.skipped_updates += 1;
@@ -338,6 +401,7 @@ fn run_single(
                 estimate: node.estimate(),
                 uu: rep.uu,
                 ub: rep.ub,
+                height: rep.height,
             });
         }
     }
@@ -368,12 +432,12 @@ fn run_coop<const L: usize, const N: usize, const M: usize>(
         for (uav, node) in nodes.iter_mut().enumerate() {
             node.predict(ep.epoch, ep.t_s).map_err(EngineError::Core)?;
             let rep = node
-                .update(prep.uu(e, uav), prep.ub(e, uav))
+                .update_with_height(prep.uu(e, uav), prep.ub(e, uav), prep.height(e, uav))
                 .map_err(EngineError::Core)?;
             if rep.outcome != UpdateOutcome::Updated {
                 counts.skipped_updates += 1;
             }
-            reports.push((rep.uu, rep.ub));
+            reports.push((rep.uu, rep.ub, rep.height));
             if let Some(m) = node.message() {
                 messages.push(m);
             }
@@ -390,6 +454,7 @@ fn run_coop<const L: usize, const N: usize, const M: usize>(
                 estimate: node.estimate(),
                 uu: reports[uav].0,
                 ub: reports[uav].1,
+                height: reports[uav].2,
             });
         }
     }
@@ -476,6 +541,76 @@ mod tests {
             }
             let got_est: Vec<_> = got.iter().map(|o| o.estimate).collect();
             assert_eq!(got_est, want, "{}", algo.name());
+        }
+    }
+
+    /// Mean |vertical error| over epochs >= 300 of every UAV, with or
+    /// without the height aid.
+    fn vertical_error(prep: &Prepared, start: &Start, ds: &Dataset, algo: Algorithm) -> f64 {
+        let params = Params::default();
+        let truth = ds.truth.as_ref().unwrap();
+        let (mut sum, mut n) = (0.0, 0.0);
+        run(prep, algo, &params, start, &mut |o| {
+            let ep = prep.epochs[o.index].epoch;
+            if ep >= 300 {
+                let t = truth
+                    .iter()
+                    .find(|r| r.epoch == ep && r.uav == o.uav)
+                    .unwrap();
+                sum += (o.estimate.state.pos[2] - t.state.pos[2]).abs();
+                n += 1.0;
+                if prep.height_on() {
+                    let h = o.height.unwrap();
+                    assert_eq!(h.dropped, None);
+                }
+            }
+        })
+        .unwrap();
+        sum / n
+    }
+
+    /// `alt.csv` from the truth with a constant offset per UAV and white
+    /// noise: the height aid (and only with `set_height(true)`) cuts the
+    /// vertical error of DGCC-AKF, D-EKF and dgcc-robust by more than half
+    /// on Exp. 1; without `alt.csv` it is an error.
+    #[test]
+    fn the_height_aid_cuts_the_vertical_error() {
+        let mut ds = simulate(Scenario::Exp1, 3, 0, 800).unwrap();
+        let mut prep = Prepared::new(&ds, None).unwrap();
+        assert!(matches!(
+            prep.set_height(true),
+            Err(EngineError::NoHeightRows)
+        ));
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
+        let bias = [3.0, -2.0, 4.0];
+        ds.alt = Some(
+            ds.truth
+                .as_ref()
+                .unwrap()
+                .iter()
+                .map(|r| crate::dataset::AltRow {
+                    epoch: r.epoch,
+                    t_s: r.t_s,
+                    uav: r.uav,
+                    u_m: r.state.pos[2]
+                        + bias[r.uav]
+                        + rng.sample::<f64, _>(rand_distr::StandardNormal),
+                    std_m: 1.0,
+                })
+                .collect(),
+        );
+        let mut prep = Prepared::new(&ds, None).unwrap();
+        let start = Start::from_dataset(&ds, &prep).unwrap();
+        for algo in [Algorithm::DgccAkf, Algorithm::DEkf, Algorithm::DgccRobust] {
+            let without = vertical_error(&prep, &start, &ds, algo);
+            prep.set_height(true).unwrap();
+            let with = vertical_error(&prep, &start, &ds, algo);
+            prep.set_height(false).unwrap();
+            assert!(
+                with < 0.5 * without,
+                "{algo:?}: {with} m with, {without} m without"
+            );
         }
     }
 

@@ -221,6 +221,16 @@ pub fn cov_fields(cov: &[f64; 6]) -> String {
     s
 }
 
+/// The `estimates.csv` header: [`ESTIMATES_HEADER`], plus `sigma_alt_m`
+/// when the height aid is on.
+pub fn estimates_header(height: bool) -> String {
+    let mut h = String::from(ESTIMATES_HEADER);
+    if height {
+        h.push_str(",sigma_alt_m");
+    }
+    h
+}
+
 fn estimate_line(s: &mut String, name: &str, run: u32, prep: &Prepared, o: &Output) {
     let ep = &prep.epochs[o.index];
     let k = &o.estimate.state;
@@ -245,6 +255,12 @@ fn estimate_line(s: &mut String, name: &str, run: u32, prep: &Prepared, o: &Outp
         lam(o.uu.and_then(|g| g.lambda)),
         cov_fields(&o.estimate.pos_cov_m2),
     );
+    if prep.height_on() {
+        // The std the height row used; empty when it had none or dropped it.
+        let sigma = o.height.filter(|h| h.dropped.is_none()).map(|h| h.sigma_m);
+        s.pop();
+        let _ = writeln!(s, ",{}", opt6(sigma));
+    }
 }
 
 /// Runs one job: `algo` with `params` over `prep` from `start`; squared

@@ -36,6 +36,12 @@ pub struct RunArgs {
     /// exclusion, spec §11): D-EKF runs on it too, for the clairvoyant cost.
     #[arg(long, requires = "twin")]
     pub clairvoyant: Option<PathBuf>,
+    /// The height aid: every algorithm also uses the dataset's alt.csv (one
+    /// height row per UAV and epoch, its sensor offset estimated;
+    /// docs/algorithm.md §12), and estimates.csv gains sigma_alt_m. The
+    /// twins need alt.csv too. Off: the ranges only, as in the paper.
+    #[arg(long)]
+    pub height: bool,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -63,13 +69,16 @@ pub(super) fn replay_evaluation_periods(meta: &Meta) -> Vec<Period> {
 /// The runs of a replay Monte Carlo (spec §9): run 0 is `ds` as recorded
 /// (`prep`, `start`), run k >= 1 has every U-U row redrawn from the truth
 /// with `seed`.
+/// `prep` carries the height switch to every run.
 fn replay_runs<'a>(ds: &'a Dataset, seed: u64, prep: Prepared, start: Start) -> Box<MakeRun<'a>> {
     Box::new(move |k| {
         if k == 0 {
             Ok((prep.clone(), start.clone()))
         } else {
             let uu = redraw_all(ds, seed, k)?;
-            Ok((Prepared::new(ds, Some(&uu))?, start.clone()))
+            let mut run = Prepared::new(ds, Some(&uu))?;
+            run.set_height(prep.height_on())?;
+            Ok((run, start.clone()))
         }
     })
 }
@@ -91,6 +100,7 @@ pub(super) fn dataset_twin_task<'a>(
     faulted: &Task<'_>,
     seed: u64,
     variants: Vec<Candidate>,
+    height: bool,
 ) -> Result<Task<'a>, Error> {
     let bad = |why: String| Error::Invalid(format!("--{what} {}: {why}", path.display()));
     if ds.truth.is_none() {
@@ -128,7 +138,8 @@ pub(super) fn dataset_twin_task<'a>(
             i % g.uavs
         )));
     }
-    let prep = Prepared::new(ds, None).map_err(|e| bad(e.to_string()))?;
+    let mut prep = Prepared::new(ds, None).map_err(|e| bad(e.to_string()))?;
+    prep.set_height(height).map_err(|e| bad(e.to_string()))?;
     let start = Start::from_dataset(ds, &prep).map_err(|e| bad(e.to_string()))?;
     if start.epoch > first {
         return Err(bad(format!(
@@ -178,7 +189,8 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
             a.dataset.display()
         );
     }
-    let prep = Prepared::new(&ds, None)?;
+    let mut prep = Prepared::new(&ds, None)?;
+    prep.set_height(a.height)?;
     let start = Start::from_dataset(&ds, &prep)?;
     make_dir(&a.out)?;
     println!("dgcc: {}: {}", ds.meta.name, start.describe());
@@ -187,7 +199,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     let file = fs::File::create(&est_path).map_err(|e| Error::io(&est_path, e))?;
     let mut est = std::io::BufWriter::new(file);
     let io = |e| Error::io(&est_path, e);
-    writeln!(est, "{}", montecarlo::ESTIMATES_HEADER).map_err(io)?;
+    writeln!(est, "{}", montecarlo::estimates_header(a.height)).map_err(io)?;
     let last = prep.epochs.last().map_or(0, |e| e.epoch);
     let Some(grid) = Grid::from_dataset(&ds, start.epoch, last) else {
         for v in &variants {
@@ -233,6 +245,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
                 &task,
                 a.seed,
                 dekf.clone(),
+                a.height,
             )?);
         }
     }
