@@ -52,12 +52,14 @@ pub fn replay_fixture() -> Result<Dataset, FixtureError> {
     Ok(replay_dataset(&ReplayConfig::default())?)
 }
 
-/// `ds` cut to the half-open epoch window `[lo, hi)`: rows, truth and
-/// periods clipped, init = truth at `lo` (`ds` must have truth there); the
-/// faults with a window meeting `[lo, hi)` kept unclipped, the others left
-/// out (and the format version 1 when none is left). A slice is not a
-/// replay ([`crate::dataset::Meta::replay`]): the paper's Tables 6 and 7
-/// are about the whole recording.
+/// `ds` cut to the half-open epoch window `[lo, hi)`: rows (with their
+/// time tags), truth, height rows (`alt.csv`) and periods clipped, init =
+/// truth at `lo` (`ds` must have truth there); the faults with a window
+/// meeting `[lo, hi)` kept unclipped, the others left out; the format
+/// version the lowest that holds what is left
+/// ([`Dataset::lowest_format_version`]: 1 without faults and time tags).
+/// A slice is not a replay ([`crate::dataset::Meta::replay`]): the paper's
+/// Tables 6 and 7 are about the whole recording.
 pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     let inside = |e: u32| (lo..hi).contains(&e);
     let truth = ds.truth.as_ref().map(|t| {
@@ -97,13 +99,14 @@ pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     out.meta
         .faults
         .retain(|f| f.epochs.iter().any(|w| w[0] < hi && lo < w[1]));
-    if out.meta.faults.is_empty() {
-        out.meta.format_version = 1;
-    }
     out.ub.retain(|r| inside(r.epoch));
     out.uu.retain(|r| inside(r.epoch));
+    if let Some(alt) = out.alt.as_mut() {
+        alt.retain(|r| inside(r.epoch));
+    }
     out.truth = truth;
     out.init = init;
+    out.meta.format_version = out.lowest_format_version();
     out
 }
 

@@ -124,6 +124,9 @@ fn first_uavs(ds: &Dataset, uavs: usize) -> Dataset {
     d.ub.retain(|r| r.uav < uavs);
     d.uu.retain(|r| r.uav < uavs && r.peer < uavs);
     d.init = d.init.map(|i| i[..uavs].to_vec());
+    d.alt = d
+        .alt
+        .map(|a| a.into_iter().filter(|r| r.uav < uavs).collect());
     d.truth = d
         .truth
         .map(|t| t.into_iter().filter(|r| r.uav < uavs).collect());

@@ -153,7 +153,8 @@ pub enum DatasetError {
     },
 
     /// A `t_s` that differs from the one given earlier for the same epoch, or
-    /// that does not increase with the epoch.
+    /// that does not increase with the epoch; a `t_meas_s` too far from its
+    /// row's `t_s`.
     #[error("{loc}: {message}")]
     Time { loc: Box<Location>, message: String },
 
@@ -162,7 +163,7 @@ pub enum DatasetError {
     Reference { loc: Box<Location>, message: String },
 
     /// A `format_version` this reader does not know.
-    #[error("{loc}: expected format_version 1 or 2, found {found}")]
+    #[error("{loc}: expected format_version 1, 2 or 3, found {found}")]
     FormatVersion { loc: Box<Location>, found: String },
 
     /// `dataset.toml` is not valid TOML or does not have the expected keys.

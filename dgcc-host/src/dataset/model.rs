@@ -11,10 +11,12 @@
 pub struct Meta {
     /// 1, 2 or 3. Version 2 is version 1 plus `[[fault]]` entries; version
     /// 3 is version 2 plus the optional `t_meas_s` column of `ub.csv` and
-    /// `uu.csv`. A dataset must carry at least the version of what it uses,
-    /// and the writer writes the lowest such version (so datasets without
-    /// faults or time tags read and write as before). `alt.csv` is an
-    /// optional file of any version.
+    /// `uu.csv`. A dataset must carry at least the version of what it uses;
+    /// the generators (simulator, slicer) give it the lowest such version
+    /// ([`Dataset::lowest_format_version`]), so datasets without faults or
+    /// time tags read and write as before, and the writer writes the
+    /// version the dataset states. `alt.csv` is an optional file of any
+    /// version.
     pub format_version: u32,
     pub name: String,
     /// Epoch rate in Hz (> 0); the nominal epoch period is `1 / rate_hz`.
@@ -46,6 +48,20 @@ impl Meta {
         periods
             .iter()
             .any(|p| p.name == super::PeriodName::First200s)
+    }
+
+    /// The largest `|t_meas_s - t_s|` a range row may have, s: one nominal
+    /// epoch period `1 / rate_hz`, plus [`CROSS_FILE_TIME_TOL_S`] for the
+    /// rounding of the two times (`inf` when `1 / rate_hz` overflows).
+    ///
+    /// Why one period: a logger that gives each epoch the measurement
+    /// nearest to it is at most half a period away, one that gives it the
+    /// latest measurement before it at most one period; a larger offset is
+    /// a measurement of another epoch (or a broken clock).
+    ///
+    /// [`CROSS_FILE_TIME_TOL_S`]: super::CROSS_FILE_TIME_TOL_S
+    pub fn t_meas_limit_s(&self) -> f64 {
+        1.0 / self.rate_hz + super::CROSS_FILE_TIME_TOL_S
     }
 }
 
@@ -316,7 +332,10 @@ impl UuRow {
 }
 
 /// An `alt.csv` row: a height observation of UAV `uav` (barometer, radar or
-/// laser altimeter) at epoch `epoch`, in the site frame.
+/// laser altimeter) at epoch `epoch`, in the site frame (the `u` axis of
+/// the ENU positions, metres above the frame's origin). `std_m` is the
+/// observation's own a-priori standard deviation; a slowly varying bias
+/// (a barometer's) need not be in it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AltRow {
     pub epoch: u32,
@@ -355,4 +374,23 @@ pub struct Dataset {
     /// `alt.csv`, when present: sorted by (epoch, uav), at most one row per
     /// UAV and epoch.
     pub alt: Option<Vec<AltRow>>,
+}
+
+impl Dataset {
+    /// The lowest format version that holds the dataset's content:
+    /// [`TIME_TAGS_FORMAT_VERSION`] when a U-B or U-U row has `t_meas_s`,
+    /// else [`FAULTS_FORMAT_VERSION`] when it declares a fault, else 1
+    /// (`alt.csv` needs no version). What the simulator and the slicer
+    /// write; [`Dataset::validate`] refuses a `format_version` below it.
+    pub fn lowest_format_version(&self) -> u32 {
+        let tags = self.ub.iter().any(|r| r.t_meas_s.is_some())
+            || self.uu.iter().any(|r| r.t_meas_s.is_some());
+        if tags {
+            TIME_TAGS_FORMAT_VERSION
+        } else if !self.meta.faults.is_empty() {
+            FAULTS_FORMAT_VERSION
+        } else {
+            1
+        }
+    }
 }

@@ -6,8 +6,10 @@
 //! still counted in line numbers. The first other line is the header.
 //!
 //! Header \[choice\]: columns are matched **by name**, so any order is accepted
-//! (the documented order is what the writer writes); every documented column
-//! must be present exactly once and no other column may appear.
+//! (the documented order is what the writer writes); every required column
+//! must be present exactly once, an optional one (`t_meas_s` of `ub.csv` and
+//! `uu.csv`) at most once, and no other column may appear. In an optional
+//! column an empty field means "not given" (for `t_meas_s`: taken at `t_s`).
 //!
 //! Numbers: Rust's `f64` syntax (`12`, `-3.5`, `1e3`); `inf`/`nan` are
 //! rejected as non-finite. Ids and epochs: non-negative decimal integers
@@ -22,21 +24,21 @@ use serde::Deserialize;
 use super::error::{DatasetError, Location};
 use super::geodetic::geodetic_to_enu;
 use super::model::{
-    CompositeFault, Dataset, Fault, FaultKind, FaultStatus, FaultTarget, FlakyFault, Kinematic,
-    Meta, NlosFault, Period, Site, Station, TruthRow, UbRow, UuRow,
+    AltRow, CompositeFault, Dataset, FORMAT_VERSIONS, Fault, FaultKind, FaultStatus, FaultTarget,
+    FlakyFault, Kinematic, Meta, NlosFault, Period, Site, Station, TruthRow, UbRow, UuRow,
 };
 use super::validate::*;
 
 /// Reads the dataset in directory `dir`: `dataset.toml`, `site.csv` or
 /// `site_geodetic.csv` (exactly one of them), `ub.csv`, and the optional
-/// `uu.csv`, `init.csv`, `truth.csv`.
+/// `uu.csv`, `init.csv`, `truth.csv`, `alt.csv`.
 ///
 /// A geodetic site is converted to ENU metres about its reference station
 /// (which becomes (0, 0, 0)), and [`Site::geodetic_origin`] is set; `init.csv`
 /// and `truth.csv` are then taken to be in that ENU frame.
 ///
-/// Rows are returned sorted by (epoch, uav, station|peer) (truth: by epoch,
-/// uav), `init` indexed by UAV id. Every rule of docs/formats.md "Bad input" is
+/// Rows are returned sorted by (epoch, uav, station|peer) (truth and alt: by
+/// epoch, uav), `init` indexed by UAV id. Every rule of docs/formats.md "Bad input" is
 /// checked; the first violation is returned with its file, line and column,
 /// and nothing is returned half-loaded.
 pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
@@ -70,9 +72,9 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
     let mut clock = Clock::default();
 
     let ub_text = read_text(dir, UB_CSV, true)?.unwrap_or_default();
-    let ub = parse_ub(&ub_text, uavs, &stations, &mut clock)?;
+    let ub = parse_ub(&ub_text, &meta, &stations, &mut clock)?;
     let uu = match read_text(dir, UU_CSV, false)? {
-        Some(text) => parse_uu(&text, uavs, &mut clock)?,
+        Some(text) => parse_uu(&text, &meta, &mut clock)?,
         None => Vec::new(),
     };
     let init = match read_text(dir, INIT_CSV, false)? {
@@ -83,8 +85,12 @@ pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
         Some(text) => Some(parse_truth(&text, uavs, &mut clock)?),
         None => None,
     };
+    let alt = match read_text(dir, ALT_CSV, false)? {
+        Some(text) => Some(parse_alt(&text, uavs, &mut clock)?),
+        None => None,
+    };
     Ok(Dataset {
-        alt: None,
+        alt,
         meta,
         site,
         ub,
@@ -129,17 +135,21 @@ struct Csv<'a> {
     names: &'static [&'static str],
     /// 1-based line of the header.
     header_line: usize,
-    /// `map[doc]`: 0-based file column of documented column `doc`.
+    /// `map[doc]`: 0-based file column of documented column `doc`
+    /// (`usize::MAX`: an optional column the file does not have).
     map: Vec<usize>,
     /// (1-based line, fields in file order).
     rows: Vec<(usize, Vec<&'a str>)>,
 }
 
 impl<'a> Csv<'a> {
+    /// Splits `text`; `names` are the documented columns, the first
+    /// `required` of them required, the others optional.
     fn parse(
         file: &'static str,
         text: &'a str,
         names: &'static [&'static str],
+        required: usize,
     ) -> Result<Self, DatasetError> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text
@@ -150,7 +160,10 @@ impl<'a> Csv<'a> {
                 let t = l.trim();
                 !t.is_empty() && !t.starts_with('#')
             });
-        let expected_header = names.join(",");
+        let mut expected_header = names[..required].join(",");
+        for n in &names[required..] {
+            expected_header.push_str(&format!("[,{n}]"));
+        }
         let Some((header_line, header)) = lines.next() else {
             return Err(DatasetError::Header {
                 loc: Location::line(file, 1).into(),
@@ -182,7 +195,7 @@ impl<'a> Csv<'a> {
                 Some(doc) => map[doc] = i,
             }
         }
-        if let Some(doc) = map.iter().position(|&m| m == usize::MAX) {
+        if let Some(doc) = map[..required].iter().position(|&m| m == usize::MAX) {
             return Err(DatasetError::Header {
                 loc: Location::field(file, header_line, doc + 1, names[doc]).into(),
                 message: format!(
@@ -192,14 +205,15 @@ impl<'a> Csv<'a> {
                 ),
             });
         }
+        let columns = header.len();
         let mut rows = Vec::new();
         for (line, l) in lines {
             let fields: Vec<&str> = l.split(',').map(str::trim).collect();
-            if fields.len() != names.len() {
-                let (column, name) = if fields.len() < names.len() {
+            if fields.len() != columns {
+                let (column, name) = if fields.len() < columns {
                     (fields.len() + 1, Some(header[fields.len()].to_owned()))
                 } else {
-                    (names.len() + 1, None)
+                    (columns + 1, None)
                 };
                 return Err(DatasetError::FieldCount {
                     loc: Box::new(Location {
@@ -208,7 +222,7 @@ impl<'a> Csv<'a> {
                         column: Some(column),
                         name,
                     }),
-                    expected: names.len(),
+                    expected: columns,
                     found: fields.len(),
                     columns: header.join(","),
                 });
@@ -222,6 +236,11 @@ impl<'a> Csv<'a> {
             map,
             rows,
         })
+    }
+
+    /// Whether the file has documented column `doc`.
+    fn has(&self, doc: usize) -> bool {
+        self.map[doc] != usize::MAX
     }
 
     fn at(&self, line: usize) -> At<'_> {
@@ -252,6 +271,23 @@ impl Row<'_, '_> {
         match s.parse::<f64>() {
             Ok(x) if x.is_finite() => Ok(x),
             _ => Err(value_error(self.at.col(doc), "a finite number", s)),
+        }
+    }
+
+    /// A finite number in an optional column: `None` when the file does not
+    /// have the column or the field is empty.
+    fn opt_num(&self, doc: usize) -> Result<Option<f64>, DatasetError> {
+        if self.map[doc] == usize::MAX || self.text(doc).is_empty() {
+            return Ok(None);
+        }
+        let s = self.text(doc);
+        match s.parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(Some(x)),
+            _ => Err(value_error(
+                self.at.col(doc),
+                "a finite number, or an empty field",
+                s,
+            )),
         }
     }
 
@@ -330,7 +366,7 @@ fn parse_site(text: &str, geodetic: bool) -> Result<Site, DatasetError> {
     } else {
         (SITE_CSV, SITE_COLS)
     };
-    let csv = Csv::parse(file, text, names)?;
+    let csv = Csv::parse(file, text, names, names.len())?;
     // id -> (coordinates, line)
     let mut rows: BTreeMap<usize, ([f64; 3], usize)> = BTreeMap::new();
     let mut reference: Option<(usize, usize)> = None;
@@ -394,25 +430,42 @@ fn parse_site(text: &str, geodetic: bool) -> Result<Site, DatasetError> {
     })
 }
 
+/// A file with the `t_meas_s` column needs format version 3 (the header
+/// decides, whatever the fields hold).
+fn check_t_meas_column(csv: &Csv<'_>, meta: &Meta) -> Result<(), DatasetError> {
+    if !csv.has(T_MEAS_DOC) {
+        return Ok(());
+    }
+    let loc = Location::field(
+        csv.file,
+        csv.header_line,
+        csv.map[T_MEAS_DOC] + 1,
+        csv.names[T_MEAS_DOC],
+    );
+    check_time_tags_version(meta, loc)
+}
+
 fn parse_ub(
     text: &str,
-    uavs: usize,
+    meta: &Meta,
     stations: &StationIds,
     clock: &mut Clock,
 ) -> Result<Vec<UbRow>, DatasetError> {
-    let csv = Csv::parse(UB_CSV, text, UB_COLS)?;
+    let csv = Csv::parse(UB_CSV, text, UB_COLS, RANGE_REQUIRED)?;
+    check_t_meas_column(&csv, meta)?;
+    let (uavs, limit) = (meta.uavs, meta.t_meas_limit_s());
     let mut links = Links::new(KeyKind::Station);
     let mut out = Vec::with_capacity(csv.rows.len());
     csv.each(|r| {
         let row = UbRow {
-            t_meas_s: None,
             epoch: r.epoch(0)?,
             t_s: r.num(1)?,
             uav: r.id(2)?,
             station: r.id(3)?,
             range_m: r.range(4)?,
+            t_meas_s: r.opt_num(T_MEAS_DOC)?,
         };
-        check_ub_row(&row, &r.at, uavs, stations, clock, &mut links)?;
+        check_ub_row(&row, &r.at, uavs, stations, limit, clock, &mut links)?;
         out.push(row);
         Ok(())
     })?;
@@ -420,20 +473,22 @@ fn parse_ub(
     Ok(out)
 }
 
-fn parse_uu(text: &str, uavs: usize, clock: &mut Clock) -> Result<Vec<UuRow>, DatasetError> {
-    let csv = Csv::parse(UU_CSV, text, UU_COLS)?;
+fn parse_uu(text: &str, meta: &Meta, clock: &mut Clock) -> Result<Vec<UuRow>, DatasetError> {
+    let csv = Csv::parse(UU_CSV, text, UU_COLS, RANGE_REQUIRED)?;
+    check_t_meas_column(&csv, meta)?;
+    let (uavs, limit) = (meta.uavs, meta.t_meas_limit_s());
     let mut links = Links::new(KeyKind::Peer);
     let mut out = Vec::with_capacity(csv.rows.len());
     csv.each(|r| {
         let row = UuRow {
-            t_meas_s: None,
             epoch: r.epoch(0)?,
             t_s: r.num(1)?,
             uav: r.id(2)?,
             peer: r.id(3)?,
             range_m: r.range(4)?,
+            t_meas_s: r.opt_num(T_MEAS_DOC)?,
         };
-        check_uu_row(&row, &r.at, uavs, clock, &mut links)?;
+        check_uu_row(&row, &r.at, uavs, limit, clock, &mut links)?;
         out.push(row);
         Ok(())
     })?;
@@ -442,7 +497,7 @@ fn parse_uu(text: &str, uavs: usize, clock: &mut Clock) -> Result<Vec<UuRow>, Da
 }
 
 fn parse_init(text: &str, uavs: usize) -> Result<Vec<Kinematic>, DatasetError> {
-    let csv = Csv::parse(INIT_CSV, text, INIT_COLS)?;
+    let csv = Csv::parse(INIT_CSV, text, INIT_COLS, INIT_COLS.len())?;
     let mut rows: Vec<Option<(Kinematic, usize)>> = vec![None; uavs];
     csv.each(|r| {
         let uav = r.id(0)?;
@@ -472,7 +527,7 @@ fn parse_init(text: &str, uavs: usize) -> Result<Vec<Kinematic>, DatasetError> {
 }
 
 fn parse_truth(text: &str, uavs: usize, clock: &mut Clock) -> Result<Vec<TruthRow>, DatasetError> {
-    let csv = Csv::parse(TRUTH_CSV, text, TRUTH_COLS)?;
+    let csv = Csv::parse(TRUTH_CSV, text, TRUTH_COLS, TRUTH_COLS.len())?;
     let mut links = Links::new(KeyKind::None);
     let mut out = Vec::with_capacity(csv.rows.len());
     csv.each(|r| {
@@ -483,6 +538,26 @@ fn parse_truth(text: &str, uavs: usize, clock: &mut Clock) -> Result<Vec<TruthRo
             state: r.kinematic(3)?,
         };
         check_truth_row(&row, &r.at, uavs, clock, &mut links)?;
+        out.push(row);
+        Ok(())
+    })?;
+    out.sort_by_key(|r| (r.epoch, r.uav));
+    Ok(out)
+}
+
+fn parse_alt(text: &str, uavs: usize, clock: &mut Clock) -> Result<Vec<AltRow>, DatasetError> {
+    let csv = Csv::parse(ALT_CSV, text, ALT_COLS, ALT_COLS.len())?;
+    let mut links = Links::new(KeyKind::None);
+    let mut out = Vec::with_capacity(csv.rows.len());
+    csv.each(|r| {
+        let row = AltRow {
+            epoch: r.epoch(0)?,
+            t_s: r.num(1)?,
+            uav: r.id(2)?,
+            u_m: r.num(3)?,
+            std_m: r.range(4)?,
+        };
+        check_alt_row(&row, &r.at, uavs, clock, &mut links)?;
         out.push(row);
         Ok(())
     })?;
@@ -840,10 +915,13 @@ fn parse_meta(text: &str) -> Result<(Meta, Vec<Location>), DatasetError> {
         None => {
             return Err(DatasetError::Toml {
                 loc: toml_loc(text, None, Some("format_version")).into(),
-                message: "missing key: expected format_version = 1 or 2".into(),
+                message: "missing key: expected format_version = 1, 2 or 3".into(),
             });
         }
-        Some(v) if !matches!(v.get_ref(), toml::Value::Integer(1 | 2)) => {
+        Some(v)
+            if !matches!(v.get_ref(), toml::Value::Integer(i)
+                if u32::try_from(*i).is_ok_and(|i| FORMAT_VERSIONS.contains(&i))) =>
+        {
             return Err(DatasetError::FormatVersion {
                 loc: toml_loc(text, Some(v.span()), Some("format_version")).into(),
                 found: v.get_ref().to_string(),

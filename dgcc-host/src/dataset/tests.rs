@@ -614,7 +614,7 @@ fn toml_with(from: &str, to: &str) -> DatasetError {
 
 #[test]
 fn unknown_format_version() {
-    let e = toml_with("format_version = 1", "format_version = 3");
+    let e = toml_with("format_version = 1", "format_version = 4");
     assert!(matches!(e, DatasetError::FormatVersion { .. }), "{e}");
     assert_at(
         &e,
@@ -625,8 +625,18 @@ fn unknown_format_version() {
     );
     assert_eq!(
         e.to_string(),
-        "dataset.toml:1:18 (format_version): expected format_version 1 or 2, found 3"
+        "dataset.toml:1:18 (format_version): expected format_version 1, 2 or 3, found 4"
     );
+    let e = toml_with("format_version = 1", "format_version = 0");
+    assert!(matches!(e, DatasetError::FormatVersion { .. }), "{e}");
+    // Version 3 (version 2 plus time tags) reads without any time tag.
+    let ds = read_with(
+        "dataset.toml",
+        Some(&TOML.replace("format_version = 1", "format_version = 3")),
+    )
+    .expect("version 3");
+    assert_eq!(ds.meta.format_version, 3);
+    assert!(ds.ub.iter().all(|r| r.t_meas_s.is_none()));
     // Version 2 (version 1 plus [[fault]]) reads, with or without faults.
     let ds = read_with(
         "dataset.toml",
@@ -1179,7 +1189,7 @@ fn validate_in_memory() {
     );
 
     let mut ds = base.clone();
-    ds.meta.format_version = 3;
+    ds.meta.format_version = 4;
     assert!(matches!(
         ds.validate(),
         Err(DatasetError::FormatVersion { .. })
@@ -1321,9 +1331,17 @@ fn any_text(rng: &mut impl Rng) -> String {
         .collect()
 }
 
-/// A random valid dataset.
+/// A random valid dataset. `flags`: 1 U-U rows, 2 init, 4 truth, 8 faults,
+/// 16 time tags on U-B rows, 32 on U-U rows (each row tagged with
+/// probability 0.8, within one epoch period), 64 height rows (`alt.csv`).
 fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flags: u8) -> Dataset {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let rate_hz = positive(&mut rng);
+    // A tag is within 1 / rate_hz of its t_s (capped: 1 / rate_hz may overflow).
+    let period = (1.0 / rate_hz).min(1e6);
+    let tag = |rng: &mut rand_chacha::ChaCha8Rng, on: bool, t: f64| {
+        (on && rng.random_bool(0.8)).then(|| t + period * rng.random_range(-1.0..=1.0))
+    };
     let mut ids: Vec<usize> = (0..20).collect();
     for i in 0..ids.len() {
         let j = rng.random_range(i..ids.len());
@@ -1346,7 +1364,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
 
     let mut epoch = 0u32;
     let mut t = any_finite(&mut rng).clamp(-1e6, 1e6);
-    let (mut ub, mut uu, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ub, mut uu, mut truth, mut alt) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for k in 0..epochs {
         if k > 0 {
             epoch += rng.random_range(1..5);
@@ -1356,7 +1374,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
             for &station in &ids {
                 if rng.random_bool(0.7) {
                     ub.push(UbRow {
-                        t_meas_s: None,
+                        t_meas_s: tag(&mut rng, flags & 16 != 0, t),
                         epoch,
                         t_s: t,
                         uav,
@@ -1368,7 +1386,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
             for peer in 0..uavs {
                 if peer != uav && rng.random_bool(0.6) {
                     uu.push(UuRow {
-                        t_meas_s: None,
+                        t_meas_s: tag(&mut rng, flags & 32 != 0, t),
                         epoch,
                         t_s: t,
                         uav,
@@ -1383,6 +1401,15 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
                     t_s: t,
                     uav,
                     state: random_kinematic(&mut rng),
+                });
+            }
+            if rng.random_bool(0.7) {
+                alt.push(AltRow {
+                    epoch,
+                    t_s: t,
+                    uav,
+                    u_m: any_finite(&mut rng),
+                    std_m: positive(&mut rng),
                 });
             }
         }
@@ -1408,12 +1435,18 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
     } else {
         Vec::new()
     };
+    let uu = if flags & 1 != 0 { uu } else { Vec::new() };
+    let tags = ub.iter().any(|r| r.t_meas_s.is_some()) || uu.iter().any(|r| r.t_meas_s.is_some());
     Dataset {
-        alt: None,
+        alt: (flags & 64 != 0).then_some(alt),
         meta: Meta {
-            format_version: if faults.is_empty() { 1 } else { 2 },
+            format_version: match (tags, faults.is_empty()) {
+                (true, _) => 3,
+                (false, false) => 2,
+                (false, true) => 1,
+            },
             name: any_text(&mut rng),
-            rate_hz: positive(&mut rng),
+            rate_hz,
             uavs,
             frame: any_text(&mut rng),
             replay: false,
@@ -1426,7 +1459,7 @@ fn random_dataset(seed: u64, uavs: usize, n_stations: usize, epochs: usize, flag
             geodetic_origin: None,
         },
         ub,
-        uu: if flags & 1 != 0 { uu } else { Vec::new() },
+        uu,
         init: (flags & 2 != 0).then(|| (0..uavs).map(|_| random_kinematic(&mut rng)).collect()),
         truth: (flags & 4 != 0).then_some(truth),
     }
@@ -1452,6 +1485,14 @@ fn same_bits(a: &Dataset, b: &Dataset) -> bool {
             d.uu.iter()
                 .flat_map(|r| [r.t_s.to_bits(), r.range_m.to_bits()]),
         );
+        v.extend(d.ub.iter().filter_map(|r| r.t_meas_s.map(f64::to_bits)));
+        v.extend(d.uu.iter().filter_map(|r| r.t_meas_s.map(f64::to_bits)));
+        v.extend(
+            d.alt
+                .iter()
+                .flatten()
+                .flat_map(|r| [r.t_s.to_bits(), r.u_m.to_bits(), r.std_m.to_bits()]),
+        );
         v
     };
     f(a) == f(b)
@@ -1466,10 +1507,11 @@ proptest! {
         uavs in 1usize..=4,
         stations in 2usize..=8,
         epochs in 0usize..8,
-        flags in 0u8..16,
+        flags in 0u8..128,
     ) {
         let ds = random_dataset(seed, uavs, stations, epochs, flags);
         prop_assert!(ds.validate().is_ok(), "{:?}", ds.validate());
+        prop_assert_eq!(ds.lowest_format_version(), ds.meta.format_version);
         let s = Scratch::new();
         write_dataset(&ds, &s.0).map_err(|e| TestCaseError::fail(e.to_string()))?;
         if std::env::var_os("DGCC_SHOW_ROUNDTRIP").is_some() {
@@ -1482,10 +1524,10 @@ proptest! {
         // Writing what was read gives the same bytes.
         let s2 = Scratch::new();
         write_dataset(&back, &s2.0).map_err(|e| TestCaseError::fail(e.to_string()))?;
-        for file in ["dataset.toml", "site.csv", "ub.csv"] {
-            let a = std::fs::read(s.0.join(file)).map_err(|e| TestCaseError::fail(e.to_string()))?;
-            let b = std::fs::read(s2.0.join(file)).map_err(|e| TestCaseError::fail(e.to_string()))?;
-            prop_assert_eq!(a, b);
+        for file in ["dataset.toml", "site.csv", "ub.csv", "uu.csv", "truth.csv", "alt.csv"] {
+            let a = std::fs::read(s.0.join(file)).ok();
+            let b = std::fs::read(s2.0.join(file)).ok();
+            prop_assert_eq!(a, b, "{}", file);
         }
     }
 }
@@ -1549,4 +1591,409 @@ fn replay_is_stated_or_follows_the_first_200s_period() {
         assert_eq!(&read_dataset(&s.0).expect("read back"), ds);
     }
     assert!(read_with("dataset.toml", Some(&with_key("\"yes\"", TOML))).is_err());
+}
+
+// ---------------------------------------------------------------- time tags and alt.csv
+
+/// The base `dataset.toml` at format version 3.
+fn toml_v3() -> String {
+    TOML.replace("format_version = 1", "format_version = 3")
+}
+
+/// Reads the base dataset with `dataset.toml` replaced by `toml` and the
+/// files `extra` added or replaced.
+fn read_extra(toml: &str, extra: &[(&str, &str)]) -> Result<Dataset, DatasetError> {
+    let s = Scratch::new();
+    write_base(&s.0, "dataset.toml", Some(toml));
+    for (name, text) in extra {
+        std::fs::write(s.0.join(name), text).expect("write");
+    }
+    read_dataset(&s.0)
+}
+
+fn err_extra(toml: &str, extra: &[(&str, &str)]) -> DatasetError {
+    match read_extra(toml, extra) {
+        Ok(_) => panic!("should be rejected: {extra:?}"),
+        Err(e) => e,
+    }
+}
+
+// Line 1 header; 2-4 epoch 0 (out of order, one row without a tag); 5-6 epoch 1.
+// Line 5 is exactly one epoch period (0.1 s at 10 Hz) after its t_s.
+const UB_TAGGED: &str = "epoch,t_s,uav,station,range_m,t_meas_s
+0,0,1,1,6000.25,0.013
+0,0,0,2,7000,
+0,0,0,0,4500.5,-0.05
+1,0.1,0,0,4501,0.2
+1,0.1,1,0,4502,0.1
+";
+
+const UU_TAGGED: &str = "epoch,t_s,uav,peer,range_m,t_meas_s
+0,0,1,0,3000,0.02
+0,0,0,1,3000.5,-0.02
+1,0.1,0,1,3001,0.1
+";
+
+#[test]
+fn time_tags_read_and_round_trip() {
+    let ds = read_extra(&toml_v3(), &[("ub.csv", UB_TAGGED)]).expect("tagged ub");
+    let tags: Vec<_> = ds
+        .ub
+        .iter()
+        .map(|r| ((r.epoch, r.uav, r.station), r.t_meas_s))
+        .collect();
+    assert_eq!(
+        tags,
+        [
+            ((0, 0, 0), Some(-0.05)),
+            ((0, 0, 2), None),
+            ((0, 1, 1), Some(0.013)),
+            ((1, 0, 0), Some(0.2)),
+            ((1, 1, 0), Some(0.1)),
+        ]
+    );
+    assert_eq!(ds.ub[0].t_meas(), -0.05);
+    assert_eq!(ds.ub[1].t_meas(), 0.0, "no tag: taken at t_s");
+    assert!(ds.uu.iter().all(|r| r.t_meas_s.is_none()));
+    assert_eq!(ds.lowest_format_version(), 3);
+    ds.validate().expect("read datasets validate");
+
+    let s = Scratch::new();
+    write_dataset(&ds, &s.0).expect("write");
+    let ub = std::fs::read_to_string(s.0.join("ub.csv")).expect("ub");
+    assert_eq!(
+        ub,
+        "epoch,t_s,uav,station,range_m,t_meas_s\n0,0,0,0,4500.5,-0.05\n0,0,0,2,7000,\n0,0,1,1,6000.25,0.013\n1,0.1,0,0,4501,0.2\n1,0.1,1,0,4502,0.1\n"
+    );
+    // uu.csv has no tag, so no column.
+    let uu = std::fs::read_to_string(s.0.join("uu.csv")).expect("uu");
+    assert!(uu.starts_with("epoch,t_s,uav,peer,range_m\n"), "{uu}");
+    let toml_text = std::fs::read_to_string(s.0.join("dataset.toml")).expect("toml");
+    assert!(toml_text.starts_with("format_version = 3\n"), "{toml_text}");
+    assert_eq!(read_dataset(&s.0).expect("read back"), ds);
+
+    // Matched by name like every column; U-U rows carry tags the same way.
+    let permuted = "t_meas_s,range_m,station,uav,t_s,epoch\n0.013,6000.25,1,1,0,0\n,7000,2,0,0,0\n-0.05,4500.5,0,0,0,0\n0.2,4501,0,0,0.1,1\n0.1,4502,0,1,0.1,1\n";
+    let both = read_extra(&toml_v3(), &[("ub.csv", permuted), ("uu.csv", UU_TAGGED)])
+        .expect("permuted, tagged uu");
+    assert_eq!(both.ub, ds.ub);
+    let uu_tags: Vec<_> = both.uu.iter().map(|r| r.t_meas_s).collect();
+    assert_eq!(uu_tags, [Some(-0.02), Some(0.02), Some(0.1)]);
+
+    // A version-3 file with an empty column has no tag, and is written
+    // without the column (the version stays what the dataset states).
+    let empty = "epoch,t_s,uav,station,range_m,t_meas_s\n0,0,0,0,4500.5,\n1,0.1,0,0,4501,\n";
+    let ds = read_extra(&toml_v3(), &[("ub.csv", empty)]).expect("empty column");
+    assert!(ds.ub.iter().all(|r| r.t_meas_s.is_none()));
+    assert_eq!(ds.lowest_format_version(), 1);
+    let s = Scratch::new();
+    write_dataset(&ds, &s.0).expect("write");
+    let ub = std::fs::read_to_string(s.0.join("ub.csv")).expect("ub");
+    assert_eq!(
+        ub,
+        "epoch,t_s,uav,station,range_m\n0,0,0,0,4500.5\n1,0.1,0,0,4501\n"
+    );
+    assert_eq!(read_dataset(&s.0).expect("read back"), ds);
+}
+
+#[test]
+fn time_tags_need_format_version_3() {
+    // The header decides: a version-1 or -2 file with the column is refused
+    // at the column, even when every field is empty.
+    let e = err_extra(TOML, &[("ub.csv", UB_TAGGED)]);
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(1), Some(6), Some("t_meas_s"));
+    assert!(
+        e.to_string()
+            .contains("t_meas_s needs format_version = 3, found format_version = 1"),
+        "{e}"
+    );
+    let v2 = TOML.replace("format_version = 1", "format_version = 2");
+    let e = err_extra(&v2, &[("uu.csv", UU_TAGGED)]);
+    assert_at(&e, "uu.csv", Some(1), Some(6), Some("t_meas_s"));
+    let e = err_extra(
+        TOML,
+        &[(
+            "ub.csv",
+            "t_meas_s,epoch,t_s,uav,station,range_m\n,0,0,0,0,4500.5\n",
+        )],
+    );
+    assert_at(&e, "ub.csv", Some(1), Some(1), Some("t_meas_s"));
+
+    // In memory: the first row with a tag, in the column the writer writes.
+    let base = read_with("", None).expect("base");
+    let mut ds = base.clone();
+    ds.ub[3].t_meas_s = Some(0.1);
+    let e = ds.validate().expect_err("tag in version 1");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(5), Some(6), Some("t_meas_s"));
+    assert_eq!(ds.lowest_format_version(), 3);
+    ds.meta.format_version = 3;
+    ds.validate().expect("tag in version 3");
+    let mut ds = base;
+    ds.meta.format_version = 2;
+    ds.uu[2].t_meas_s = Some(0.1);
+    assert_at(
+        &ds.validate().expect_err("uu tag in version 2"),
+        "uu.csv",
+        Some(4),
+        Some(6),
+        Some("t_meas_s"),
+    );
+}
+
+#[test]
+fn bad_time_tags_are_located() {
+    let v3 = toml_v3();
+    let ub =
+        |line: usize, new: &str| err_extra(&v3, &[("ub.csv", &replace_line(UB_TAGGED, line, new))]);
+    for bad in ["inf", "nan", "abc", "0.1s"] {
+        let e = ub(3, &format!("0,0,0,2,7000,{bad}"));
+        assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+        assert_at(&e, "ub.csv", Some(3), Some(6), Some("t_meas_s"));
+    }
+    // More than one epoch period (0.1 s, plus 1e-6 s for rounding) away,
+    // on either side.
+    let e = ub(3, "0,0,0,2,7000,0.1000011");
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(3), Some(6), Some("t_meas_s"));
+    assert!(e.to_string().contains("expected t_meas_s within"), "{e}");
+    let e = ub(6, "1,0.1,1,0,4502,-0.0000011");
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(6), Some(6), Some("t_meas_s"));
+    // Within the rounding allowance: accepted.
+    read_extra(
+        &v3,
+        &[(
+            "ub.csv",
+            &replace_line(UB_TAGGED, 3, "0,0,0,2,7000,0.1000009"),
+        )],
+    )
+    .expect("within 1 period + 1e-6 s");
+    // The limit follows the rate: at 1 Hz, half a second is fine.
+    let slow = v3.replace("rate_hz = 10.0", "rate_hz = 1.0");
+    read_extra(
+        &slow,
+        &[("ub.csv", &replace_line(UB_TAGGED, 3, "0,0,0,2,7000,0.5"))],
+    )
+    .expect("0.5 s at 1 Hz");
+    // A row of a tagged file with the field missing, a column given twice.
+    let e = ub(3, "0,0,0,2,7000");
+    assert!(
+        matches!(
+            e,
+            DatasetError::FieldCount {
+                expected: 6,
+                found: 5,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_at(&e, "ub.csv", Some(3), Some(6), Some("t_meas_s"));
+    let e = ub(1, "epoch,t_s,uav,station,range_m,t_meas_s,t_meas_s");
+    assert!(e.to_string().contains("given twice"), "{e}");
+    assert_at(&e, "ub.csv", Some(1), Some(7), Some("t_meas_s"));
+    // U-U rows follow the same rules.
+    let e = err_extra(
+        &v3,
+        &[("uu.csv", &replace_line(UU_TAGGED, 2, "0,0,1,0,3000,0.5"))],
+    );
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    assert_at(&e, "uu.csv", Some(2), Some(6), Some("t_meas_s"));
+
+    // In memory.
+    let base = read_extra(&v3, &[("ub.csv", UB_TAGGED)]).expect("tagged");
+    let mut ds = base.clone();
+    ds.ub[2].t_meas_s = Some(f64::NAN);
+    let e = ds.validate().expect_err("nan");
+    assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+    assert_at(&e, "ub.csv", Some(4), Some(6), Some("t_meas_s"));
+    let mut ds = base;
+    ds.uu[1].t_meas_s = Some(ds.uu[1].t_s + 1.0);
+    let e = ds.validate().expect_err("too far");
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    assert_at(&e, "uu.csv", Some(3), Some(6), Some("t_meas_s"));
+}
+
+// Line 1 header, 2-3 epoch 0 (out of order), 4 epoch 1, 5 epoch 2 (no range
+// rows then: like uu.csv, alt.csv may hold epochs of its own).
+const ALT: &str = "epoch,t_s,uav,u_m,std_m
+0,0,1,4499,1.5
+0,0,0,4401.25,1
+1,0.1,1,4501.5,1
+2,0.2,0,4400.75,2
+";
+
+#[test]
+fn alt_rows_read_and_round_trip() {
+    // Any format version: the base is version 1.
+    let ds = read_extra(TOML, &[("alt.csv", ALT)]).expect("alt.csv");
+    let alt = ds.alt.as_ref().expect("alt rows");
+    let rows: Vec<_> = alt
+        .iter()
+        .map(|r| (r.epoch, r.t_s, r.uav, r.u_m, r.std_m))
+        .collect();
+    assert_eq!(
+        rows,
+        [
+            (0, 0.0, 0, 4401.25, 1.0),
+            (0, 0.0, 1, 4499.0, 1.5),
+            (1, 0.1, 1, 4501.5, 1.0),
+            (2, 0.2, 0, 4400.75, 2.0),
+        ]
+    );
+    assert_eq!(ds.lowest_format_version(), 1);
+    ds.validate().expect("read datasets validate");
+    let s = Scratch::new();
+    write_dataset(&ds, &s.0).expect("write");
+    let text = std::fs::read_to_string(s.0.join("alt.csv")).expect("alt");
+    assert_eq!(
+        text,
+        "epoch,t_s,uav,u_m,std_m\n0,0,0,4401.25,1\n0,0,1,4499,1.5\n1,0.1,1,4501.5,1\n2,0.2,0,4400.75,2\n"
+    );
+    assert_eq!(read_dataset(&s.0).expect("read back"), ds);
+    // Without the file: None; a header-only file: no rows.
+    assert_eq!(read_with("", None).expect("base").alt, None);
+    let empty = read_extra(TOML, &[("alt.csv", "epoch,t_s,uav,u_m,std_m\n")]).expect("empty");
+    assert_eq!(empty.alt, Some(vec![]));
+    // Columns by name.
+    let permuted = "std_m,u_m,uav,t_s,epoch\n1.5,4499,1,0,0\n1,4401.25,0,0,0\n1,4501.5,1,0.1,1\n2,4400.75,0,0.2,2\n";
+    assert_eq!(
+        read_extra(TOML, &[("alt.csv", permuted)])
+            .expect("permuted")
+            .alt,
+        ds.alt
+    );
+    // Writing a dataset without height rows removes a stale alt.csv; an
+    // empty list writes the header only.
+    let mut none = ds.clone();
+    none.alt = None;
+    write_dataset(&none, &s.0).expect("write");
+    assert!(!s.0.join("alt.csv").exists());
+    let mut no_rows = ds;
+    no_rows.alt = Some(vec![]);
+    write_dataset(&no_rows, &s.0).expect("write");
+    assert_eq!(read_dataset(&s.0).expect("read back"), no_rows);
+}
+
+#[test]
+fn bad_alt_rows_are_located() {
+    let alt =
+        |line: usize, new: &str| err_extra(TOML, &[("alt.csv", &replace_line(ALT, line, new))]);
+    for bad in ["0", "-1", "inf", "x"] {
+        let e = alt(3, &format!("0,0,0,4401.25,{bad}"));
+        assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+        assert_at(&e, "alt.csv", Some(3), Some(5), Some("std_m"));
+    }
+    for bad in ["nan", "-inf", ""] {
+        let e = alt(3, &format!("0,0,0,{bad},1"));
+        assert!(matches!(e, DatasetError::Value { .. }), "{e}");
+        assert_at(&e, "alt.csv", Some(3), Some(4), Some("u_m"));
+    }
+    let e = alt(3, "0,0,2,4401.25,1");
+    assert!(
+        matches!(e, DatasetError::UnknownUav { id: 2, uavs: 2, .. }),
+        "{e}"
+    );
+    assert_at(&e, "alt.csv", Some(3), Some(3), Some("uav"));
+    // At most one row per (epoch, uav).
+    let e = alt(3, "0,0,1,4401.25,1");
+    assert!(
+        matches!(e, DatasetError::Duplicate { first_line: 2, .. }),
+        "{e}"
+    );
+    assert_at(&e, "alt.csv", Some(3), Some(3), Some("uav"));
+    // Epochs ascend within the file.
+    let e = alt(5, "0,0,0,4400.75,2");
+    assert!(
+        matches!(
+            e,
+            DatasetError::EpochBackwards {
+                previous: 1,
+                found: 0,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_at(&e, "alt.csv", Some(5), Some(1), Some("epoch"));
+    // The time rule across files: ub.csv gives epoch 1 t_s 0.1.
+    let e = alt(4, "1,0.2,1,4501.5,1");
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    assert_at(&e, "alt.csv", Some(4), Some(2), Some("t_s"));
+    read_extra(
+        TOML,
+        &[("alt.csv", &replace_line(ALT, 4, "1,0.1000005,1,4501.5,1"))],
+    )
+    .expect("within 1e-6 s of ub.csv's t_s");
+    let e = alt(5, "2,0.1,0,4400.75,2");
+    assert!(matches!(e, DatasetError::Time { .. }), "{e}");
+    // Header rules.
+    let e = alt(1, "epoch,t_s,uav,u_m");
+    assert!(matches!(e, DatasetError::Header { .. }), "{e}");
+    assert_at(&e, "alt.csv", Some(1), Some(5), Some("std_m"));
+    let e = alt(1, "epoch,t_s,uav,u_m,std_m,sensor");
+    assert_at(&e, "alt.csv", Some(1), Some(6), Some("sensor"));
+    let e = alt(2, "0,0,1,4499");
+    assert!(matches!(e, DatasetError::FieldCount { .. }), "{e}");
+
+    // In memory.
+    let base = read_extra(TOML, &[("alt.csv", ALT)]).expect("alt");
+    let mut ds = base.clone();
+    ds.alt.as_mut().expect("alt").swap(0, 1);
+    let e = ds.validate().expect_err("unsorted");
+    assert!(matches!(e, DatasetError::Invalid { .. }), "{e}");
+    assert_at(&e, "alt.csv", Some(3), None, None);
+    let mut ds = base.clone();
+    ds.alt.as_mut().expect("alt")[1].std_m = f64::NAN;
+    assert_at(
+        &ds.validate().expect_err("nan std"),
+        "alt.csv",
+        Some(3),
+        Some(5),
+        Some("std_m"),
+    );
+    let mut ds = base.clone();
+    ds.alt.as_mut().expect("alt")[3].u_m = f64::INFINITY;
+    assert_at(
+        &ds.validate().expect_err("inf u"),
+        "alt.csv",
+        Some(5),
+        Some(4),
+        Some("u_m"),
+    );
+    let mut ds = base;
+    ds.alt.as_mut().expect("alt")[3].uav = 7;
+    assert!(matches!(
+        ds.validate(),
+        Err(DatasetError::UnknownUav { id: 7, .. })
+    ));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// Mangled time-tagged ranges and height rows never panic, and whatever
+    /// loads validates.
+    #[test]
+    fn mangled_tags_and_heights_never_panic(
+        file in 0usize..3,
+        edits in prop::collection::vec((any::<prop::sample::Index>(), 0usize..16), 1..6),
+    ) {
+        const CHARS: [&str; 16] = [",", ".", "-", "0", "1", "9", "\n", "#", "e", "inf", " ", "", "=", "[", "\"", "7e9"];
+        let (name, base) = [("ub.csv", UB_TAGGED), ("uu.csv", UU_TAGGED), ("alt.csv", ALT)][file];
+        let mut text = base.to_owned();
+        for (at, c) in edits {
+            let chars: Vec<char> = text.chars().collect();
+            let i = at.index(chars.len().max(1)).min(chars.len());
+            let mut s: String = chars[..i].iter().collect();
+            s.push_str(CHARS[c]);
+            s.extend(chars.get(i + 1..).unwrap_or(&[]));
+            text = s;
+        }
+        if let Ok(ds) = read_extra(&toml_v3(), &[(name, &text)]) {
+            prop_assert!(ds.validate().is_ok(), "{:?}", ds.validate());
+        }
+    }
 }

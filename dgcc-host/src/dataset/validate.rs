@@ -3,17 +3,19 @@
 //! would write them).
 //!
 //! Time rule \[choice\]: within one file, every row of an epoch has the same
-//! `t_s` (bit-exact); across files (ub, uu, truth) the `t_s` of an epoch may
-//! differ by at most [`CROSS_FILE_TIME_TOL_S`] (different writers may round
-//! differently). Over all files, `t_s` strictly increases with the epoch.
+//! `t_s` (bit-exact); across files (ub, uu, truth, alt) the `t_s` of an epoch
+//! may differ by at most [`CROSS_FILE_TIME_TOL_S`] (different writers may
+//! round differently). Over all files, `t_s` strictly increases with the
+//! epoch. A range's own time tag `t_meas_s` (format version 3) lies within
+//! [`Meta::t_meas_limit_s`] of its row's `t_s`.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use super::PeriodName;
 use super::error::{DatasetError, Location};
 use super::model::{
-    Dataset, FAULTS_FORMAT_VERSION, FORMAT_VERSIONS, Fault, FaultKind, FaultTarget, Kinematic,
-    Meta, Site, TruthRow, UbRow, UuRow,
+    AltRow, Dataset, FAULTS_FORMAT_VERSION, FORMAT_VERSIONS, Fault, FaultKind, FaultTarget,
+    Kinematic, Meta, Site, TIME_TAGS_FORMAT_VERSION, TruthRow, UbRow, UuRow,
 };
 
 /// Most UAVs a dataset may declare (a guard against absurd allocations; the
@@ -29,13 +31,23 @@ pub(super) const UB_CSV: &str = "ub.csv";
 pub(super) const UU_CSV: &str = "uu.csv";
 pub(super) const INIT_CSV: &str = "init.csv";
 pub(super) const TRUTH_CSV: &str = "truth.csv";
+pub(super) const ALT_CSV: &str = "alt.csv";
 pub(super) const DATASET_TOML: &str = "dataset.toml";
 
 pub(super) const SITE_COLS: &[&str] = &["station", "e_m", "n_m", "u_m", "reference"];
 pub(super) const SITE_GEODETIC_COLS: &[&str] =
     &["station", "lat_deg", "lon_deg", "h_m", "reference"];
-pub(super) const UB_COLS: &[&str] = &["epoch", "t_s", "uav", "station", "range_m"];
-pub(super) const UU_COLS: &[&str] = &["epoch", "t_s", "uav", "peer", "range_m"];
+/// `ub.csv`: five required columns, then the optional `t_meas_s`
+/// ([`RANGE_REQUIRED`]).
+pub(super) const UB_COLS: &[&str] = &["epoch", "t_s", "uav", "station", "range_m", "t_meas_s"];
+/// `uu.csv`: as `ub.csv`, `peer` for `station`.
+pub(super) const UU_COLS: &[&str] = &["epoch", "t_s", "uav", "peer", "range_m", "t_meas_s"];
+/// The required columns of `ub.csv` and `uu.csv` (the first five of
+/// [`UB_COLS`] / [`UU_COLS`]); the sixth, `t_meas_s`, is optional.
+pub(super) const RANGE_REQUIRED: usize = 5;
+/// Documented column of `t_meas_s` in `ub.csv` and `uu.csv`.
+pub(super) const T_MEAS_DOC: usize = 5;
+pub(super) const ALT_COLS: &[&str] = &["epoch", "t_s", "uav", "u_m", "std_m"];
 pub(super) const INIT_COLS: &[&str] = &["uav", "e_m", "n_m", "u_m", "ve_mps", "vn_mps", "vu_mps"];
 pub(super) const TRUTH_COLS: &[&str] = &[
     "epoch", "t_s", "uav", "e_m", "n_m", "u_m", "ve_mps", "vn_mps", "vu_mps",
@@ -63,9 +75,13 @@ impl At<'_> {
         }
     }
 
-    /// The location of documented column `doc`.
+    /// The location of documented column `doc` (its documented place when
+    /// the file does not have that optional column).
     pub fn col(&self, doc: usize) -> Location {
-        let index = self.map.map_or(doc, |m| m[doc]) + 1;
+        let index = match self.map {
+            Some(m) if m[doc] != usize::MAX => m[doc],
+            _ => doc,
+        } + 1;
         Location::field(self.file, self.line, index, self.names[doc])
     }
 
@@ -200,7 +216,7 @@ impl Clock {
 pub(super) enum KeyKind {
     Station,
     Peer,
-    /// Truth rows: one per UAV and epoch.
+    /// Truth and alt rows: one per UAV and epoch.
     None,
 }
 
@@ -261,12 +277,37 @@ impl Links {
     }
 }
 
-/// The rules of one `ub.csv` row.
+/// A range's time tag (documented column [`T_MEAS_DOC`]): finite and within
+/// `limit_s` ([`Meta::t_meas_limit_s`]) of its row's `t_s`.
+pub(super) fn check_t_meas(
+    t_meas: Option<f64>,
+    t_s: f64,
+    limit_s: f64,
+    at: &At,
+) -> Result<(), DatasetError> {
+    let Some(t) = t_meas else {
+        return Ok(());
+    };
+    check_finite(t, at, T_MEAS_DOC)?;
+    if (t - t_s).abs() <= limit_s {
+        Ok(())
+    } else {
+        Err(DatasetError::Time {
+            loc: at.col(T_MEAS_DOC).into(),
+            message: format!(
+                "expected t_meas_s within {limit_s} s (one epoch period 1 / rate_hz, plus {CROSS_FILE_TIME_TOL_S} s) of the row's t_s {t_s}, found {t}"
+            ),
+        })
+    }
+}
+
+/// The rules of one `ub.csv` row; `t_meas_limit_s` is [`Meta::t_meas_limit_s`].
 pub(super) fn check_ub_row(
     r: &UbRow,
     at: &At,
     uavs: usize,
     stations: &StationIds,
+    t_meas_limit_s: f64,
     clock: &mut Clock,
     links: &mut Links,
 ) -> Result<(), DatasetError> {
@@ -274,14 +315,16 @@ pub(super) fn check_ub_row(
     clock.check(r.epoch, r.t_s, at, 1)?;
     check_uav(r.uav, uavs, at, 2)?;
     stations.check(r.station, at, 3)?;
-    check_range(r.range_m, at, 4)
+    check_range(r.range_m, at, 4)?;
+    check_t_meas(r.t_meas_s, r.t_s, t_meas_limit_s, at)
 }
 
-/// The rules of one `uu.csv` row.
+/// The rules of one `uu.csv` row; `t_meas_limit_s` is [`Meta::t_meas_limit_s`].
 pub(super) fn check_uu_row(
     r: &UuRow,
     at: &At,
     uavs: usize,
+    t_meas_limit_s: f64,
     clock: &mut Clock,
     links: &mut Links,
 ) -> Result<(), DatasetError> {
@@ -296,7 +339,40 @@ pub(super) fn check_uu_row(
             r.peer,
         ));
     }
-    check_range(r.range_m, at, 4)
+    check_range(r.range_m, at, 4)?;
+    check_t_meas(r.t_meas_s, r.t_s, t_meas_limit_s, at)
+}
+
+/// A file with `t_meas_s` needs format version [`TIME_TAGS_FORMAT_VERSION`];
+/// `loc` is where the time tags are (the header column, or the first row
+/// that has one).
+pub(super) fn check_time_tags_version(meta: &Meta, loc: Location) -> Result<(), DatasetError> {
+    if meta.format_version >= TIME_TAGS_FORMAT_VERSION {
+        return Ok(());
+    }
+    Err(invalid(
+        loc,
+        format!(
+            "t_meas_s needs format_version = {TIME_TAGS_FORMAT_VERSION}, found format_version = {}",
+            meta.format_version
+        ),
+    ))
+}
+
+/// The rules of one `alt.csv` row: at most one row per (epoch, uav), the
+/// time rule, a known UAV, a finite height and a positive finite std.
+pub(super) fn check_alt_row(
+    r: &AltRow,
+    at: &At,
+    uavs: usize,
+    clock: &mut Clock,
+    links: &mut Links,
+) -> Result<(), DatasetError> {
+    links.check(r.epoch, (r.uav, 0), at, 0, 2)?;
+    clock.check(r.epoch, r.t_s, at, 1)?;
+    check_uav(r.uav, uavs, at, 2)?;
+    check_finite(r.u_m, at, 3)?;
+    check_range(r.std_m, at, 4)
 }
 
 /// The six finite numbers of a position and velocity, from documented column `first`.
@@ -657,7 +733,8 @@ fn check_sorted<K: PartialOrd + std::fmt::Debug>(
 
 impl Dataset {
     /// Checks every docs/formats.md rule and every invariant stated in `model.rs`
-    /// (sorted rows, sorted site, `init` indexed by UAV id). Locations are
+    /// (sorted rows, sorted site, `init` indexed by UAV id, time tags only
+    /// in a version-3 dataset). Locations are
     /// those [`write_dataset`](super::write_dataset) would write: row `i` of
     /// `ub` is `ub.csv` line `i + 2`, columns in the documented order.
     pub fn validate(&self) -> Result<(), DatasetError> {
@@ -669,10 +746,20 @@ impl Dataset {
         check_fault_stations(&self.meta, &stations, &locate)?;
         let mut clock = Clock::default();
 
+        let limit = self.meta.t_meas_limit_s();
+        if let Some(i) = self.ub.iter().position(|r| r.t_meas_s.is_some()) {
+            let at = At::written(UB_CSV, i, UB_COLS);
+            check_time_tags_version(&self.meta, at.col(T_MEAS_DOC))?;
+        }
+        if let Some(i) = self.uu.iter().position(|r| r.t_meas_s.is_some()) {
+            let at = At::written(UU_CSV, i, UU_COLS);
+            check_time_tags_version(&self.meta, at.col(T_MEAS_DOC))?;
+        }
+
         let mut links = Links::new(KeyKind::Station);
         for (i, r) in self.ub.iter().enumerate() {
             let at = At::written(UB_CSV, i, UB_COLS);
-            check_ub_row(r, &at, uavs, &stations, &mut clock, &mut links)?;
+            check_ub_row(r, &at, uavs, &stations, limit, &mut clock, &mut links)?;
             let prev = i.checked_sub(1).map(|j| {
                 let p = &self.ub[j];
                 (p.epoch, p.uav, p.station)
@@ -688,7 +775,7 @@ impl Dataset {
         let mut links = Links::new(KeyKind::Peer);
         for (i, r) in self.uu.iter().enumerate() {
             let at = At::written(UU_CSV, i, UU_COLS);
-            check_uu_row(r, &at, uavs, &mut clock, &mut links)?;
+            check_uu_row(r, &at, uavs, limit, &mut clock, &mut links)?;
             let prev = i.checked_sub(1).map(|j| {
                 let p = &self.uu[j];
                 (p.epoch, p.uav, p.peer)
@@ -714,6 +801,16 @@ impl Dataset {
                 let at = At::written(TRUTH_CSV, i, TRUTH_COLS);
                 check_truth_row(r, &at, uavs, &mut clock, &mut links)?;
                 let prev = i.checked_sub(1).map(|j| (truth[j].epoch, truth[j].uav));
+                check_sorted(prev, (r.epoch, r.uav), &at, "epoch, uav")?;
+            }
+        }
+
+        if let Some(alt) = &self.alt {
+            let mut links = Links::new(KeyKind::None);
+            for (i, r) in alt.iter().enumerate() {
+                let at = At::written(ALT_CSV, i, ALT_COLS);
+                check_alt_row(r, &at, uavs, &mut clock, &mut links)?;
+                let prev = i.checked_sub(1).map(|j| (alt[j].epoch, alt[j].uav));
                 check_sorted(prev, (r.epoch, r.uav), &at, "epoch, uav")?;
             }
         }

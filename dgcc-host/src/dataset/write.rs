@@ -3,10 +3,13 @@
 //! Numbers are written with Rust's `{}` for `f64`, the shortest decimal that
 //! reads back to the same `f64` (never an exponent; `3` for 3.0), so
 //! write-then-read gives back the same values bit for bit. Columns are in the
-//! documented order. `dataset.toml` holds `format_version`, `name`, `rate_hz`,
-//! `uavs`, `frame`, one `[[period]]` table per period and one `[[fault]]`
-//! table per declared fault (keys in the order of docs/formats.md; `peer` is
-//! omitted for a U-U fault on every peer, `status` is always written).
+//! documented order; `ub.csv` and `uu.csv` get the optional `t_meas_s`
+//! column only when one of their rows has a time tag (a row without one
+//! then has an empty field, which reads back as no tag). `dataset.toml`
+//! holds `format_version`, `name`, `rate_hz`, `uavs`, `frame`, one
+//! `[[period]]` table per period and one `[[fault]]` table per declared
+//! fault (keys in the order of docs/formats.md; `peer` is omitted for a U-U
+//! fault on every peer, `status` is always written).
 
 use std::fmt::Write as _;
 use std::fs;
@@ -24,8 +27,9 @@ use super::validate::*;
 /// [`Site::geodetic_origin`] is set, `site_geodetic.csv` (the ENU stations
 /// converted back to WGS-84 about that origin; the reference row is the origin
 /// itself, so reading it back reproduces the ENU positions to about 1e-9 m).
-/// `uu.csv` is written when there are U-U rows, `init.csv` and `truth.csv`
-/// when present. Dataset files of this layout that `ds` does not have (e.g. a
+/// `uu.csv` is written when there are U-U rows, `init.csv`, `truth.csv` and
+/// `alt.csv` when present. `dataset.toml` states `ds.meta.format_version`
+/// (validated to hold the content: see [`Dataset::lowest_format_version`]). Dataset files of this layout that `ds` does not have (e.g. a
 /// `truth.csv` left from an earlier dataset, or the other site file) are
 /// removed, so that the directory reads back as `ds`; other files are left
 /// alone.
@@ -57,12 +61,18 @@ pub fn write_dataset(ds: &Dataset, dir: &Path) -> Result<(), DatasetError> {
         remove(SITE_GEODETIC_CSV)?;
     }
 
-    let mut t = header(UB_COLS);
+    let tags = ds.ub.iter().any(|r| r.t_meas_s.is_some());
+    let mut t = header(range_cols(UB_COLS, tags));
     for r in &ds.ub {
         let _ = writeln!(
             t,
-            "{},{},{},{},{}",
-            r.epoch, r.t_s, r.uav, r.station, r.range_m
+            "{},{},{},{},{}{}",
+            r.epoch,
+            r.t_s,
+            r.uav,
+            r.station,
+            r.range_m,
+            tag(tags, r.t_meas_s)
         );
     }
     put(UB_CSV, t)?;
@@ -70,12 +80,18 @@ pub fn write_dataset(ds: &Dataset, dir: &Path) -> Result<(), DatasetError> {
     if ds.uu.is_empty() {
         remove(UU_CSV)?;
     } else {
-        let mut t = header(UU_COLS);
+        let tags = ds.uu.iter().any(|r| r.t_meas_s.is_some());
+        let mut t = header(range_cols(UU_COLS, tags));
         for r in &ds.uu {
             let _ = writeln!(
                 t,
-                "{},{},{},{},{}",
-                r.epoch, r.t_s, r.uav, r.peer, r.range_m
+                "{},{},{},{},{}{}",
+                r.epoch,
+                r.t_s,
+                r.uav,
+                r.peer,
+                r.range_m,
+                tag(tags, r.t_meas_s)
             );
         }
         put(UU_CSV, t)?;
@@ -102,7 +118,33 @@ pub fn write_dataset(ds: &Dataset, dir: &Path) -> Result<(), DatasetError> {
             put(TRUTH_CSV, t)?;
         }
     }
+
+    match &ds.alt {
+        None => remove(ALT_CSV)?,
+        Some(alt) => {
+            let mut t = header(ALT_COLS);
+            for r in alt {
+                let _ = writeln!(t, "{},{},{},{},{}", r.epoch, r.t_s, r.uav, r.u_m, r.std_m);
+            }
+            put(ALT_CSV, t)?;
+        }
+    }
     Ok(())
+}
+
+/// The columns of `ub.csv` / `uu.csv`: with `t_meas_s` or without it.
+fn range_cols(cols: &'static [&'static str], tags: bool) -> &'static [&'static str] {
+    if tags { cols } else { &cols[..RANGE_REQUIRED] }
+}
+
+/// The `t_meas_s` field with its comma: nothing without the column, an
+/// empty field for a row without a tag.
+fn tag(column: bool, t_meas_s: Option<f64>) -> String {
+    match (column, t_meas_s) {
+        (false, _) => String::new(),
+        (true, None) => ",".to_owned(),
+        (true, Some(t)) => format!(",{t}"),
+    }
 }
 
 fn header(cols: &[&str]) -> String {
