@@ -1,12 +1,14 @@
 //! `dgcc simulate`: a scenario (or one of its twins) as a docs/formats.md dataset.
 
 use super::*;
+use crate::sim::BaroModel;
 
 /// `dgcc simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// exp1, exp2, exp3, exp4, or a fault family: exp1-faults, faults-ref,
-    /// faults-multi, faults-nlos.
+    /// exp1, exp2, exp3, exp4, a fault family (exp1-faults, faults-ref,
+    /// faults-multi, faults-nlos), or lowalt (Exp. 1 a few hundred metres
+    /// above the stations).
     #[arg(long)]
     pub scenario: String,
     /// The fault-free twin of a fault scenario (spec §11): same trajectories
@@ -29,6 +31,17 @@ pub struct SimulateArgs {
     /// Route: paper (over the network, spec §9) or east (weak geometry).
     #[arg(long, default_value_t = Route::Paper)]
     pub route: Route,
+    /// Also write alt.csv: a barometric height of every UAV at every epoch,
+    /// true height + a bias (N(0, 3^2) m at the start, random walk of
+    /// 0.05 m/sqrt(s)) + N(0, 1) m noise, std_m = 1 (the bias is not in it).
+    /// The other files are unchanged.
+    #[arg(long)]
+    pub baro: bool,
+    /// Time-tag jitter J in milliseconds, 0 to 100 (0: off): every range is
+    /// measured at its own time t_s + U(-J, +J) ms, from the true positions
+    /// then, and ub.csv / uu.csv carry t_meas_s (format version 3).
+    #[arg(long, default_value_t = 0.0)]
+    pub jitter_ms: f64,
     /// Output dataset directory.
     #[arg(long)]
     pub out: PathBuf,
@@ -51,12 +64,14 @@ pub(super) fn cmd_simulate(a: &SimulateArgs) -> Result<(), Error> {
     let cfg = SimConfig {
         twin,
         route: a.route,
+        baro: a.baro.then(BaroModel::default),
+        jitter_ms: a.jitter_ms,
         ..SimConfig::default()
     };
     let ds = simulate_with(&cfg, sc, a.seed, a.run, a.epochs)?;
     write_dataset(&ds, &a.out)?;
     println!(
-        "dgcc: wrote {}{} (route {}, seed {}, run {}, {} epochs, {} U-B and {} U-U rows, {} periods, {} faults) to {}",
+        "dgcc: wrote {}{} (route {}, seed {}, run {}, {} epochs, {} U-B and {} U-U rows{}, {} height rows, {} periods, {} faults, format version {}) to {}",
         sc.name(),
         match twin {
             Twin::Faulted => "",
@@ -69,8 +84,15 @@ pub(super) fn cmd_simulate(a: &SimulateArgs) -> Result<(), Error> {
         a.epochs,
         ds.ub.len(),
         ds.uu.len(),
+        if a.jitter_ms > 0.0 {
+            format!(" time-tagged within {} ms", a.jitter_ms)
+        } else {
+            String::new()
+        },
+        ds.alt.as_ref().map_or(0, Vec::len),
         ds.meta.periods.len(),
         ds.meta.faults.len(),
+        ds.meta.format_version,
         a.out.display()
     );
     match Visibility::post_convergence(&ds) {

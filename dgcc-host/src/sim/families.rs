@@ -228,7 +228,11 @@ impl Scenario {
                     ),
                 ]
             }
-            Scenario::Exp1 | Scenario::Exp2 | Scenario::Exp3 | Scenario::Exp4 => Vec::new(),
+            Scenario::Exp1
+            | Scenario::Exp2
+            | Scenario::Exp3
+            | Scenario::Exp4
+            | Scenario::Lowalt => Vec::new(),
         }
     }
 }

@@ -5,12 +5,15 @@
 //! noise ([`rows`], the faults' errors in [`fault`]), the evaluation periods
 //! a simulated dataset names ([`periods`](mod@periods)), the semi-physical
 //! replay with its Monte Carlo redraw of the U-U rows ([`replay`]), and what
-//! a dataset lets the filters see per UAV-epoch ([`visibility`]).
+//! a dataset lets the filters see per UAV-epoch ([`visibility`]); the
+//! barometric height rows of `alt.csv` ([`baro`]) and the true positions
+//! between epochs for time-tagged ranges ([`track`]).
 //!
 //! Every random draw is addressed by `(seed, run, stream, epoch, uav, link)`
 //! ([`rng`]), so a run is reproducible, independent of thread count, and run
 //! `k` of two scenarios shares the noise of the rows they have in common.
 
+pub mod baro;
 pub mod families;
 pub mod fault;
 pub mod periods;
@@ -19,17 +22,23 @@ pub mod rng;
 pub mod rows;
 pub mod scenario;
 pub mod site;
+pub mod track;
 pub mod trajectory;
 pub mod visibility;
 
 #[cfg(test)]
 pub(crate) mod tests;
 
+#[cfg(test)]
+mod aids_tests;
+
+pub use baro::{BaroModel, alt_rows};
 pub use families::*;
 pub use periods::{POST_CONVERGENCE_EPOCH, periods};
 pub use rows::{initial_estimate, ub_rows, uu_rows};
 pub use scenario::{
-    FRAME, FaultModel, Scenario, SimConfig, Twin, simulate, simulate_on_truth, simulate_with,
+    FRAME, FaultModel, LOWALT_DROP_M, Scenario, SimConfig, Twin, simulate, simulate_on_truth,
+    simulate_with,
 };
 
 /// Errors of the simulator's public API.
@@ -46,7 +55,7 @@ pub enum SimError {
     BadParameter(String),
     /// An unknown scenario name.
     #[error(
-        "unknown scenario {0:?} (expected exp1, exp2, exp3, exp4, exp1-faults, faults-ref, faults-multi or faults-nlos)"
+        "unknown scenario {0:?} (expected exp1, exp2, exp3, exp4, exp1-faults, faults-ref, faults-multi, faults-nlos or lowalt)"
     )]
     UnknownScenario(String),
     /// An unknown route name.

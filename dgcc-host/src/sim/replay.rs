@@ -52,8 +52,9 @@
 //! noise and exactly the U-U faults the dataset declares as `injected`
 //! ([`uu_faults`]), keyed by `(seed, k)` with the same stream layout as the
 //! simulated scenarios; the rows kept are exactly the dataset's (epoch, uav,
-//! peer) set, the U-B rows are left as recorded. With the dataset's own seed
-//! and run it reproduces a simulated dataset's U-U rows bit for bit.
+//! peer) set (with their time tags), the U-B rows are left as recorded. With
+//! the dataset's own seed and run it reproduces a simulated dataset's U-U
+//! rows bit for bit.
 
 use std::collections::HashMap;
 
@@ -67,6 +68,7 @@ use super::periods::clip;
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::rows::UuNoise;
 use super::site::{distance, paper_site};
+use super::track::Track;
 use super::trajectory::{self, RATE_HZ, RoutePlan, UAVS};
 use super::{FaultModel, SimConfig, initial_estimate};
 
@@ -392,8 +394,10 @@ pub fn replay_dataset(cfg: &ReplayConfig) -> Result<Dataset, SimError> {
 /// `faults` on the rows they hit (in the order given; faults on U-B rows
 /// hit none), keyed by `(seed, run)` with the simulator's stream layout
 /// ([`super::rng`], [`super::fault`]). The result has exactly the rows of
-/// `ds.uu` (same order, epochs, times, uav and peer), only the ranges
-/// change; the U-B rows are not touched. `status` is not looked at: the
+/// `ds.uu` (same order, epochs, times, time tags, uav and peer), only the
+/// ranges change; the U-B rows are not touched. A row with `t_meas_s` is a
+/// range between the true positions at that time ([`Track`]: cubic
+/// Hermite between `truth`'s rows), as the simulator's time-tagged rows. `status` is not looked at: the
 /// caller passes the faults to inject ([`uu_faults`]).
 ///
 /// Errors: a U-U row whose epoch lacks the truth of its UAV or peer, an id
@@ -444,6 +448,12 @@ pub fn redraw_uu_with(
         .iter()
         .map(|r| ((r.epoch, r.uav), r.state.pos))
         .collect();
+    // Time-tagged rows are ranges between the true positions at t_meas_s.
+    let track = ds
+        .uu
+        .iter()
+        .any(|r| r.t_meas_s.is_some())
+        .then(|| Track::new(truth));
     let mut uu_gen = UuNoise::new(sigma_uu_m, seed, run);
     ds.uu
         .iter()
@@ -456,7 +466,14 @@ pub fn redraw_uu_with(
                     SimError::Redraw(format!("no truth for uav {u} at epoch {}", r.epoch))
                 })
             };
-            let d = distance(get(r.uav)?, get(r.peer)?);
+            let (a, b) = (*get(r.uav)?, *get(r.peer)?);
+            let d = match (r.t_meas_s, &track) {
+                (Some(t), Some(track)) => {
+                    let at = |u: usize, p: [f64; 3]| track.position(u, t).unwrap_or(p);
+                    distance(&at(r.uav, a), &at(r.peer, b))
+                }
+                _ => distance(&a, &b),
+            };
             Ok(UuRow {
                 range_m: uu_gen.range(d, r.epoch, r.uav, r.peer, &faults).0,
                 ..*r

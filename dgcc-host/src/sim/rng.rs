@@ -7,7 +7,9 @@
 //!   the [`Domain`] tag (u32) and the constant ASCII tag `dgcc-sim-rng-v1\0`.
 //! * The ChaCha stream (nonce, `set_stream`) is the [`Stream`] id: one stream
 //!   per kind of randomness (U-B noise, U-U noise, loss, faults, initial
-//!   error, ...), so that changing how one kind is used never shifts another.
+//!   error, barometer, time-tag jitter, ...), so that changing how one kind
+//!   is used never shifts another, and switching one on never changes the
+//!   draws of the others.
 //! * Inside a stream, draw `(epoch, uav, link)` owns one 64-byte ChaCha block,
 //!   block number `epoch << 32 | uav << 16 | link` (`link` = station id for
 //!   U-B, peer id for U-U, axis for the initial error). Draws are made by
@@ -78,6 +80,15 @@ pub enum Stream {
     /// epoch, `uav` = the lower and `link` = the higher id of the link (both
     /// copies of a link share it).
     UuFlaky = 24,
+    /// Barometer bias of a UAV: `link` 0 at `epoch` 0 the initial bias,
+    /// `link` 1 at `epoch` k >= 1 the random-walk increment into epoch k.
+    BaroBias = 25,
+    /// Barometer white noise of a UAV's height row, `link` 0.
+    BaroNoise = 26,
+    /// Time-tag jitter of a U-B range, `link` = station id.
+    UbJitter = 27,
+    /// Time-tag jitter of a U-U range, `link` = peer id.
+    UuJitter = 28,
 }
 
 /// A source of addressed draws for one `(domain, seed, run)` key and one stream.

@@ -7,11 +7,20 @@
 //!   `uu(uav = i, peer = j)`: the true distance plus N(0, `sigma_uu_m`^2)
 //!   (1.5 m), its own draw (spec §9 \[choice\]).
 //!
+//! * Time tags ([`SimConfig::jitter_ms`] `J` > 0): each row is measured at
+//!   its own time `t_meas = t_s + J (2 v - 1)` ms, `v` uniform in [0, 1)
+//!   from the row's jitter draw, and its true range is the distance between
+//!   the true positions at `t_meas` ([`Track`], cubic Hermite between the
+//!   epochs, error < 1e-6 m at 10 Hz); the row carries `t_meas_s`. Which
+//!   rows exist (loss, the Exp. 4 mask, taken at the epoch), their noise and
+//!   their faults do not depend on `J`; with `J` = 0 no jitter is drawn and
+//!   the rows are the untagged ones, bit for bit.
+//!
 //! All draws come from [`super::rng`] with the Monte Carlo key `(seed, run)`:
 //! the base noise of a row depends only on (seed, run, epoch, uav,
 //! station|peer), never on the scenario or twin, so run `k` of every scenario
-//! shares it; loss, every fault kind ([`super::fault`]) and the initial error
-//! have their own streams.
+//! shares it; loss, every fault kind ([`super::fault`]), the jitter and the
+//! initial error have their own streams.
 //!
 //! Every true range of the presets exceeds 1 km, so a simulated range is
 //! positive; with absurd noise settings a range is clamped to 1 mm, keeping
@@ -24,6 +33,7 @@ use super::fault::{FaultDraws, Rows};
 use super::rng::{Domain, Draws, MAX_ID, Stream};
 use super::scenario::{Scenario, SimConfig, Twin};
 use super::site::{distance, elevation};
+use super::track::Track;
 #[cfg(doc)]
 use super::trajectory::generate;
 
@@ -74,6 +84,7 @@ pub fn ub_rows(
     let mut noise = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbNoise);
     let mut loss = Draws::new(Domain::MonteCarlo, seed, run, Stream::UbLoss);
     let mut fault_draws = FaultDraws::new(Rows::Ub, seed, run);
+    let mut jitter = Jitter::new(cfg, truth, Stream::UbJitter, seed, run);
     let mask = cfg.mask_deg.to_radians();
     let mut rows = Vec::with_capacity(truth.len() * site.stations.len());
     for r in truth {
@@ -85,13 +96,19 @@ pub fn ub_rows(
             if scenario.has_loss() && loss.uniform(k, i, b) < cfg.loss_prob {
                 continue;
             }
-            let mut range =
-                distance(&r.state.pos, &st.enu) + cfg.sigma_ub_m * noise.normal(k, i, b);
+            let (t_meas_s, pos) = match jitter.as_mut() {
+                None => (None, r.state.pos),
+                Some(j) => {
+                    let t = j.time(r.t_s, k, i, b);
+                    (Some(t), j.position(i, t, r.state.pos))
+                }
+            };
+            let mut range = distance(&pos, &st.enu) + cfg.sigma_ub_m * noise.normal(k, i, b);
             if fault_draws.apply(&faults, k, i, b, &mut range) && drop {
                 continue;
             }
             rows.push(UbRow {
-                t_meas_s: None,
+                t_meas_s,
                 epoch: k,
                 t_s: r.t_s,
                 uav: i,
@@ -101,6 +118,43 @@ pub fn ub_rows(
         }
     }
     Ok(rows)
+}
+
+/// The time tags of [`SimConfig::jitter_ms`]: one draw per row from its own
+/// stream, and the true positions at the tagged time.
+#[derive(Debug)]
+struct Jitter {
+    half_width_s: f64,
+    draws: Draws,
+    track: Track,
+}
+
+impl Jitter {
+    /// `None` when `cfg.jitter_ms` is 0 (no time tags).
+    fn new(
+        cfg: &SimConfig,
+        truth: &[TruthRow],
+        stream: Stream,
+        seed: u64,
+        run: u32,
+    ) -> Option<Self> {
+        (cfg.jitter_ms > 0.0).then(|| Self {
+            half_width_s: cfg.jitter_ms / 1000.0,
+            draws: Draws::new(Domain::MonteCarlo, seed, run, stream),
+            track: Track::new(truth),
+        })
+    }
+
+    /// The measurement time of the row (epoch, uav, link) of an epoch at `t_s`.
+    fn time(&mut self, t_s: f64, epoch: u32, uav: usize, link: usize) -> f64 {
+        t_s + self.half_width_s * (2.0 * self.draws.uniform(epoch, uav, link) - 1.0)
+    }
+
+    /// UAV `uav`'s true position at `t` (`fallback`: its epoch position, for
+    /// a UAV the track lacks, which a checked truth layout excludes).
+    fn position(&self, uav: usize, t: f64, fallback: [f64; 3]) -> [f64; 3] {
+        self.track.position(uav, t).unwrap_or(fallback)
+    }
 }
 
 /// The U-U noise and fault generator shared by [`uu_rows`] and the replay's
@@ -156,6 +210,7 @@ pub fn uu_rows(
     let drop = cfg.twin == Twin::DropFaulty;
     let mut uu_gen = UuNoise::new(cfg.sigma_uu_m, seed, run);
     let mut loss = Draws::new(Domain::MonteCarlo, seed, run, Stream::UuLoss);
+    let mut jitter = Jitter::new(cfg, truth, Stream::UuJitter, seed, run);
     let mut rows = Vec::with_capacity(truth.len() * uavs.saturating_sub(1));
     for epoch_rows in truth.chunks(uavs) {
         for a in epoch_rows {
@@ -167,13 +222,23 @@ pub fn uu_rows(
                 if scenario.has_loss() && loss.uniform(k, i, j) < cfg.loss_prob {
                     continue;
                 }
-                let d = distance(&a.state.pos, &b.state.pos);
+                let (t_meas_s, d) = match jitter.as_mut() {
+                    None => (None, distance(&a.state.pos, &b.state.pos)),
+                    Some(jit) => {
+                        let t = jit.time(a.t_s, k, i, j);
+                        let (pa, pb) = (
+                            jit.position(i, t, a.state.pos),
+                            jit.position(j, t, b.state.pos),
+                        );
+                        (Some(t), distance(&pa, &pb))
+                    }
+                };
                 let (range_m, faulty) = uu_gen.range(d, k, i, j, &faults);
                 if faulty && drop {
                     continue;
                 }
                 rows.push(UuRow {
-                    t_meas_s: None,
+                    t_meas_s,
                     epoch: k,
                     t_s: a.t_s,
                     uav: i,

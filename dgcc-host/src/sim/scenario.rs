@@ -12,6 +12,10 @@
 //!   each injects). Their faults are data ([`Fault`]): the dataset declares
 //!   them in `[[fault]]`, and a [`Twin`] of the scenario keeps the
 //!   declaration with its status.
+//! * lowalt ([`Scenario::Lowalt`], not one of the paper's): Exp. 1 flown
+//!   [`LOWALT_DROP_M`] lower, a few hundred metres above the near-coplanar
+//!   stations, where ranges alone hardly see the vertical (a study of
+//!   height aids, `alt.csv`).
 //! * [`super::periods`](mod@super::periods) gives the evaluation periods
 //!   the dataset names.
 
@@ -19,11 +23,11 @@ use std::fmt;
 use std::str::FromStr;
 
 use crate::dataset::{
-    CompositeFault, Dataset, FAULTS_FORMAT_VERSION, Fault, FaultStatus, Kinematic, Meta, Site,
-    TruthRow,
+    CompositeFault, Dataset, Fault, FaultStatus, Kinematic, Meta, Site, TruthRow,
 };
 
 use super::SimError;
+use super::baro::{BaroModel, alt_rows};
 use super::periods::periods;
 use super::rows::{initial_estimate, truth_layout, ub_rows, uu_rows};
 use super::site::{paper_site, subset};
@@ -57,10 +61,25 @@ pub enum Scenario {
     /// Exp. 1 with a long NLOS episode on UAV2-BS5 (`f-nlos`) and a flaky
     /// UAV1-UAV3 link in another window (`f-link`).
     FaultsNlos,
+    /// Exp. 1 at low altitude: the same site, noise and route (horizontally
+    /// bit for bit), flown [`LOWALT_DROP_M`] lower ([`Scenario::fly`]), so
+    /// the UAVs are 370-450 m above the stations (paper route; their
+    /// heights lie within 11 m of 50 m) at 10-54 km: every station is seen
+    /// a few degrees above the horizon and the vertical is nearly
+    /// unobservable from ranges alone.
+    Lowalt,
 }
 
+/// How much lower lowalt flies than the route it is given, metres: the
+/// paper route's 4530-4590 m become 430-490 m above the site datum, 370-450
+/// m above its stations (39-61 m). The east route's 4410-4590 m become
+/// 310-490 m (250-450 m above the stations).
+pub const LOWALT_DROP_M: f64 = 4100.0;
+
 impl Scenario {
-    /// Every scenario: the paper's, then the other fault families.
+    /// The paper's scenarios, then the fault families: the scenarios of the
+    /// evaluation protocol (`dgcc reproduce`, its `visibility.md`).
+    /// [`Scenario::REGISTERED`] adds the studies beyond it.
     pub const ALL: [Scenario; 8] = [
         Scenario::Exp1,
         Scenario::Exp2,
@@ -72,6 +91,20 @@ impl Scenario {
         Scenario::FaultsNlos,
     ];
 
+    /// Every scenario `dgcc simulate --scenario` and [`Scenario::from_name`]
+    /// know: [`Scenario::ALL`], then lowalt.
+    pub const REGISTERED: [Scenario; 9] = [
+        Scenario::Exp1,
+        Scenario::Exp2,
+        Scenario::Exp3,
+        Scenario::Exp4,
+        Scenario::Exp1Faults,
+        Scenario::FaultsRef,
+        Scenario::FaultsMulti,
+        Scenario::FaultsNlos,
+        Scenario::Lowalt,
+    ];
+
     /// The scenarios with faults (spec §11), each with its twins.
     pub const FAULT_FAMILIES: [Scenario; 4] = [
         Scenario::Exp1Faults,
@@ -81,7 +114,7 @@ impl Scenario {
     ];
 
     /// The dataset name: `exp1`, `exp2`, `exp3`, `exp4`, `exp1-faults`,
-    /// `faults-ref`, `faults-multi` or `faults-nlos` (stable).
+    /// `faults-ref`, `faults-multi`, `faults-nlos` or `lowalt` (stable).
     pub fn name(self) -> &'static str {
         match self {
             Scenario::Exp1 => "exp1",
@@ -92,18 +125,20 @@ impl Scenario {
             Scenario::FaultsRef => "faults-ref",
             Scenario::FaultsMulti => "faults-multi",
             Scenario::FaultsNlos => "faults-nlos",
+            Scenario::Lowalt => "lowalt",
         }
     }
 
     /// The scenario called `name` (exactly as [`Scenario::name`] spells it).
     pub fn from_name(name: &str) -> Result<Self, SimError> {
-        Self::ALL
+        Self::REGISTERED
             .into_iter()
             .find(|s| s.name() == name)
             .ok_or_else(|| SimError::UnknownScenario(name.to_owned()))
     }
 
-    /// The scenario's site: all six stations, or BS0-BS3 for Exp. 2.
+    /// The scenario's site: all six stations (lowalt too), or BS0-BS3 for
+    /// Exp. 2.
     pub fn site(self) -> Site {
         let full = paper_site();
         match self {
@@ -125,6 +160,19 @@ impl Scenario {
     /// Whether the scenario injects faults (one of [`Scenario::FAULT_FAMILIES`]).
     pub fn is_fault_family(self) -> bool {
         Self::FAULT_FAMILIES.contains(&self)
+    }
+
+    /// The truth the scenario flies, from the truth of its route (laid out
+    /// as [`trajectory::generate`] makes it): the route's own, or for
+    /// lowalt the route [`LOWALT_DROP_M`] lower (positions' `u` only; the
+    /// velocities and the horizontal track are the route's, bit for bit).
+    pub fn fly(self, mut truth: Vec<TruthRow>) -> Vec<TruthRow> {
+        if self == Scenario::Lowalt {
+            for r in &mut truth {
+                r.state.pos[2] -= LOWALT_DROP_M;
+            }
+        }
+        truth
     }
 }
 
@@ -192,6 +240,17 @@ pub struct SimConfig {
     pub twin: Twin,
     /// The route [`simulate_with`] flies (default [`Route::Paper`]).
     pub route: Route,
+    /// Barometric height rows (`alt.csv`) for every UAV at every epoch
+    /// ([`super::baro`]); `None` (the default): no `alt.csv`.
+    pub baro: Option<BaroModel>,
+    /// Time-tag jitter of the ranges, milliseconds (0, the default: off;
+    /// at most one epoch period, `1000 / RATE_HZ` = 100): each U-B and U-U
+    /// row is measured at its own time `t_meas = t_s + U(-J, +J)` ms (its own
+    /// draw, [`Stream::UbJitter`](super::rng::Stream::UbJitter) /
+    /// [`Stream::UuJitter`](super::rng::Stream::UuJitter)), its range taken
+    /// between the true positions at `t_meas` ([`super::track`]), and the
+    /// dataset carries `t_meas_s` (format version 3).
+    pub jitter_ms: f64,
 }
 
 impl Default for SimConfig {
@@ -206,6 +265,8 @@ impl Default for SimConfig {
             sigma_v0_mps: 5.0,
             twin: Twin::Faulted,
             route: Route::Paper,
+            baro: None,
+            jitter_ms: 0.0,
         }
     }
 }
@@ -228,6 +289,15 @@ impl SimConfig {
         }
         if !(-90.0..=90.0).contains(&self.mask_deg) {
             return Err(SimError::BadParameter("mask_deg outside [-90, 90]".into()));
+        }
+        let max_jitter_ms = 1000.0 / RATE_HZ;
+        if !(0.0..=max_jitter_ms).contains(&self.jitter_ms) {
+            return Err(SimError::BadParameter(format!(
+                "jitter_ms outside [0, {max_jitter_ms}] (at most one epoch period)"
+            )));
+        }
+        if let Some(b) = &self.baro {
+            b.check()?;
         }
         self.fault.check()
     }
@@ -256,11 +326,14 @@ pub fn simulate_with(
 }
 
 /// [`simulate_with`] on a given truth (laid out as [`trajectory::generate`]
-/// makes it, at [`RATE_HZ`]); lets a Monte Carlo driver generate the
-/// trajectory once and share it between runs. The dataset declares the
-/// scenario's faults (`[[fault]]`, format version 2; none: version 1) with
-/// the status of `cfg.twin`: the same declaration in the three twins, so a
-/// twin says what it is a twin of.
+/// makes it, at [`RATE_HZ`]): the truth of the route, which the scenario
+/// flies as [`Scenario::fly`] says (lowalt lower); lets a Monte Carlo
+/// driver generate the trajectory once and share it between runs. The
+/// dataset declares the scenario's faults (`[[fault]]`) with the status of
+/// `cfg.twin`: the same declaration in the three twins, so a twin says what
+/// it is a twin of. Its format version is the lowest that holds it
+/// ([`Dataset::lowest_format_version`]): 1, 2 with faults, 3 with time tags
+/// (`cfg.jitter_ms` > 0). With `cfg.baro` it has `alt.csv`.
 pub fn simulate_on_truth(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -269,25 +342,26 @@ pub fn simulate_on_truth(
     run: u32,
 ) -> Result<Dataset, SimError> {
     let (epochs, uavs) = truth_layout(&truth)?;
+    let truth = scenario.fly(truth);
     let site = scenario.site();
     let ub = ub_rows(cfg, scenario, &truth, &site, seed, run)?;
     let uu = uu_rows(cfg, scenario, &truth, seed, run)?;
     let truth0: Vec<Kinematic> = truth[..uavs].iter().map(|r| r.state).collect();
     let init = initial_estimate(cfg, &truth0, seed, run);
+    let alt = match &cfg.baro {
+        Some(model) => Some(alt_rows(model, &truth, seed, run)?),
+        None => None,
+    };
     let status = cfg.twin.status();
     let faults: Vec<Fault> = scenario
         .faults(cfg.fault)
         .into_iter()
         .map(|f| Fault { status, ..f })
         .collect();
-    Ok(Dataset {
-        alt: None,
+    let mut ds = Dataset {
+        alt,
         meta: Meta {
-            format_version: if faults.is_empty() {
-                1
-            } else {
-                FAULTS_FORMAT_VERSION
-            },
+            format_version: 1,
             name: scenario.name().into(),
             rate_hz: RATE_HZ,
             uavs,
@@ -301,5 +375,7 @@ pub fn simulate_on_truth(
         uu,
         init: Some(init),
         truth: Some(truth),
-    })
+    };
+    ds.meta.format_version = ds.lowest_format_version();
+    Ok(ds)
 }
