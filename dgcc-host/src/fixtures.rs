@@ -231,3 +231,46 @@ pub fn run_cli(args: &FixturesArgs) -> Result<(), FixtureError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{BaroModel, Scenario, SimConfig, simulate_with};
+
+    /// A slice keeps the height rows and time tags of its window, and the
+    /// lowest format version of what is left.
+    #[test]
+    fn slice_carries_heights_and_time_tags() {
+        let cfg = SimConfig {
+            baro: Some(BaroModel::default()),
+            jitter_ms: 30.0,
+            ..SimConfig::default()
+        };
+        let ds = simulate_with(&cfg, Scenario::Exp1, 3, 0, 60).unwrap();
+        let s = slice(&ds, [20, 45]);
+        s.validate().unwrap();
+        assert_eq!(s.meta.format_version, 3);
+        let alt = s.alt.as_ref().unwrap();
+        assert_eq!(alt.len(), 25 * 3);
+        assert!(alt.iter().all(|r| (20..45).contains(&r.epoch)));
+        let whole = ds.alt.as_ref().unwrap();
+        assert_eq!(alt[..], whole[20 * 3..45 * 3]);
+        assert_eq!(s.ub[..], ds.ub[20 * 18..45 * 18]);
+        assert!(s.ub.iter().chain(&ds.ub).all(|r| r.t_meas_s.is_some()));
+        assert_eq!(
+            s.init.as_ref().unwrap()[1],
+            s.truth.as_ref().unwrap()[1].state
+        );
+        // Without time tags or faults: version 1; heights need none.
+        let plain = SimConfig {
+            jitter_ms: 0.0,
+            ..cfg
+        };
+        let ds = simulate_with(&plain, Scenario::Exp1Faults, 3, 0, 60).unwrap();
+        assert_eq!(ds.meta.format_version, 2);
+        let s = slice(&ds, [20, 45]);
+        assert!(s.meta.faults.is_empty(), "the families' faults start later");
+        assert_eq!(s.meta.format_version, 1);
+        assert_eq!(s.alt.as_ref().unwrap().len(), 25 * 3);
+    }
+}

@@ -653,3 +653,113 @@ fn simulate_writes_a_fault_family_and_its_twins() {
         assert_one_line_error(&dgcc(args));
     }
 }
+
+/// `dgcc simulate --scenario lowalt --baro --jitter-ms J`: a version-3
+/// dataset with time-tagged ranges and height rows, low over the site; a
+/// jitter beyond one epoch period is refused in one line; without the
+/// switches there is neither `alt.csv` nor a `t_meas_s` column; `dgcc run`
+/// reads the new files.
+#[test]
+fn simulate_height_aids_and_time_tags() {
+    let ds_dir = tmp("lowalt");
+    let o = ds_dir.to_str().unwrap();
+    let out = dgcc(&[
+        "simulate",
+        "--scenario",
+        "lowalt",
+        "--epochs",
+        "60",
+        "--baro",
+        "--jitter-ms",
+        "20",
+        "--out",
+        o,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        stdout.contains("dgcc: wrote lowalt (route paper"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("time-tagged within 20 ms, 180 height rows"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("format version 3"), "{stdout}");
+    let ds = dgcc_host::dataset::read_dataset(&ds_dir).unwrap();
+    assert_eq!(ds.meta.name, "lowalt");
+    assert_eq!(ds.meta.format_version, 3);
+    assert_eq!(
+        header(&ds_dir.join("ub.csv")),
+        "epoch,t_s,uav,station,range_m,t_meas_s"
+    );
+    assert_eq!(
+        header(&ds_dir.join("uu.csv")),
+        "epoch,t_s,uav,peer,range_m,t_meas_s"
+    );
+    assert_eq!(header(&ds_dir.join("alt.csv")), "epoch,t_s,uav,u_m,std_m");
+    let alt = ds.alt.as_ref().unwrap();
+    assert_eq!(alt.len(), 60 * 3);
+    assert!(
+        alt.iter()
+            .all(|r| r.std_m == 1.0 && r.u_m > 400.0 && r.u_m < 520.0)
+    );
+    assert!(
+        ds.ub
+            .iter()
+            .all(|r| r.t_meas_s.is_some_and(|t| (t - r.t_s).abs() <= 0.02))
+    );
+    let run_dir = tmp("lowalt-run");
+    let out = dgcc(&[
+        "run",
+        o,
+        "--algo",
+        "d-ekf",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    assert_one_line_error(&dgcc(&[
+        "simulate",
+        "--scenario",
+        "exp1",
+        "--jitter-ms",
+        "150",
+        "--out",
+        o,
+    ]));
+    let plain = tmp("exp1-plain");
+    let out = dgcc(&[
+        "simulate",
+        "--scenario",
+        "exp1",
+        "--epochs",
+        "20",
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!plain.join("alt.csv").exists());
+    assert_eq!(
+        header(&plain.join("ub.csv")),
+        "epoch,t_s,uav,station,range_m"
+    );
+    let toml = fs::read_to_string(plain.join("dataset.toml")).unwrap();
+    assert!(toml.starts_with("format_version = 1\n"), "{toml}");
+    for d in [ds_dir, run_dir, plain] {
+        let _ = fs::remove_dir_all(d);
+    }
+}
