@@ -103,8 +103,32 @@ fn main() {
     v.push(0);
     v.extend_from_slice(geo.as_bytes());
     fs::write(ds_dir.join("slice-geodetic"), v).unwrap();
+    // Version 3: time-tagged U-B rows (10 ms after t_s) and height rows
+    // (alt.csv, the 8th piece, after an empty site_geodetic.csv).
+    let text = |b: &[u8]| String::from_utf8(b.to_vec()).unwrap();
+    let toml = text(&files[0]).replacen("format_version = 2", "format_version = 3", 1);
+    let mut ub = String::new();
+    for (i, l) in text(&files[2]).lines().enumerate() {
+        if i == 0 {
+            ub.push_str(&format!("{l},t_meas_s\n"));
+        } else {
+            let t: f64 = l.split(',').nth(1).unwrap().parse().unwrap();
+            ub.push_str(&format!("{l},{}\n", t + 0.01));
+        }
+    }
+    let mut alt = String::from("epoch,t_s,uav,u_m,std_m\n");
+    for l in text(&files[5]).lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        alt.push_str(&format!("{},{},{},{},1\n", f[0], f[1], f[2], f[5]));
+    }
+    let mut aids = files.to_vec();
+    aids[0] = toml.into_bytes();
+    aids[2] = ub.into_bytes();
+    aids.push(Vec::new());
+    aids.push(alt.into_bytes());
+    fs::write(ds_dir.join("slice-aids"), aids.join(&0u8)).unwrap();
     println!(
-        "wrote {n} frame seeds and 3 dataset seeds under {}",
+        "wrote {n} frame seeds and 4 dataset seeds under {}",
         root.display()
     );
 }

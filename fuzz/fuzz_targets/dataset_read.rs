@@ -1,8 +1,10 @@
-//! The dataset reader: the input is split at 0x00 bytes into up to seven
-//! files of one dataset directory, in the order of [`FILES`] (a missing
-//! piece is a missing file), written into a scratch directory and read with
-//! `read_dataset`. It must never panic; a dataset it accepts must validate,
-//! and (ENU sites) write and read back to itself.
+//! The dataset reader: the input is split at 0x00 bytes into up to eight
+//! files of one dataset directory, in the order of [`FILES`] (a missing or
+//! empty piece is a missing file, so that a later piece can be given
+//! without an earlier one: `site_geodetic.csv` without `site.csv`,
+//! `alt.csv` without `site_geodetic.csv`), written into a scratch
+//! directory and read with `read_dataset`. It must never panic; a dataset
+//! it accepts must validate, and (ENU sites) write and read back to itself.
 #![no_main]
 
 use std::path::PathBuf;
@@ -11,7 +13,7 @@ use std::sync::OnceLock;
 use dgcc_host::dataset::{read_dataset, write_dataset};
 use libfuzzer_sys::fuzz_target;
 
-const FILES: [&str; 7] = [
+const FILES: [&str; 8] = [
     "dataset.toml",
     "site.csv",
     "ub.csv",
@@ -19,6 +21,7 @@ const FILES: [&str; 7] = [
     "init.csv",
     "truth.csv",
     "site_geodetic.csv",
+    "alt.csv",
 ];
 
 fn scratch() -> &'static (PathBuf, PathBuf) {
@@ -43,8 +46,8 @@ fuzz_target!(|data: &[u8]| {
     for name in FILES {
         let path = dir.join(name);
         match pieces.next() {
-            Some(p) => std::fs::write(&path, p).unwrap(),
-            None => {
+            Some(p) if !p.is_empty() => std::fs::write(&path, p).unwrap(),
+            _ => {
                 let _ = std::fs::remove_file(&path);
             }
         }
