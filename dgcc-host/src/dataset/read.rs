@@ -38,9 +38,9 @@ use super::validate::*;
 /// and `truth.csv` are then taken to be in that ENU frame.
 ///
 /// Rows are returned sorted by (epoch, uav, station|peer) (truth and alt: by
-/// epoch, uav), `init` indexed by UAV id. Every rule of docs/formats.md "Bad input" is
-/// checked; the first violation is returned with its file, line and column,
-/// and nothing is returned half-loaded.
+/// epoch, uav), `init` indexed by UAV id. Every rule of docs/formats.md
+/// "Bad input" is checked; the first violation is returned with its file,
+/// line and column, and nothing is returned half-loaded.
 pub fn read_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
     let meta_text = read_text(dir, DATASET_TOML, true)?.unwrap_or_default();
     let (meta, fault_station_locs) = parse_meta(&meta_text)?;

@@ -63,17 +63,18 @@ pub enum Scenario {
     FaultsNlos,
     /// Exp. 1 at low altitude: the same site, noise and route (horizontally
     /// bit for bit), flown [`LOWALT_DROP_M`] lower ([`Scenario::fly`]), so
-    /// the UAVs are 370-450 m above the stations (paper route; their
-    /// heights lie within 11 m of 50 m) at 10-54 km: every station is seen
+    /// the UAVs are 369-448 m above the stations (paper route; the
+    /// stations' heights lie within 11 m of 50 m) at 10-54 km: every station is seen
     /// a few degrees above the horizon and the vertical is nearly
     /// unobservable from ranges alone.
     Lowalt,
 }
 
 /// How much lower lowalt flies than the route it is given, metres: the
-/// paper route's 4530-4590 m become 430-490 m above the site datum, 370-450
-/// m above its stations (39-61 m). The east route's 4410-4590 m become
-/// 310-490 m (250-450 m above the stations).
+/// paper route's 4530-4587 m become 430-487 m above the site datum, 369-448
+/// m above its stations (39-61 m; measured in `sim/aids_tests.rs`). The
+/// east route's 4420-4590 m (its entry heights +- amplitudes) become
+/// 320-490 m, 259-451 m above the stations.
 pub const LOWALT_DROP_M: f64 = 4100.0;
 
 impl Scenario {
