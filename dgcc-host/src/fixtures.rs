@@ -52,12 +52,14 @@ pub fn replay_fixture() -> Result<Dataset, FixtureError> {
     Ok(replay_dataset(&ReplayConfig::default())?)
 }
 
-/// `ds` cut to the half-open epoch window `[lo, hi)`: rows, truth and
-/// periods clipped, init = truth at `lo` (`ds` must have truth there); the
-/// faults with a window meeting `[lo, hi)` kept unclipped, the others left
-/// out (and the format version 1 when none is left). A slice is not a
-/// replay ([`crate::dataset::Meta::replay`]): the paper's Tables 6 and 7
-/// are about the whole recording.
+/// `ds` cut to the half-open epoch window `[lo, hi)`: rows (with their
+/// time tags), truth, height rows (`alt.csv`) and periods clipped, init =
+/// truth at `lo` (`ds` must have truth there); the faults with a window
+/// meeting `[lo, hi)` kept unclipped, the others left out; the format
+/// version the lowest that holds what is left
+/// ([`Dataset::lowest_format_version`]: 1 without faults and time tags).
+/// A slice is not a replay ([`crate::dataset::Meta::replay`]): the paper's
+/// Tables 6 and 7 are about the whole recording.
 pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     let inside = |e: u32| (lo..hi).contains(&e);
     let truth = ds.truth.as_ref().map(|t| {
@@ -97,13 +99,14 @@ pub fn slice(ds: &Dataset, [lo, hi]: [u32; 2]) -> Dataset {
     out.meta
         .faults
         .retain(|f| f.epochs.iter().any(|w| w[0] < hi && lo < w[1]));
-    if out.meta.faults.is_empty() {
-        out.meta.format_version = 1;
-    }
     out.ub.retain(|r| inside(r.epoch));
     out.uu.retain(|r| inside(r.epoch));
+    if let Some(alt) = out.alt.as_mut() {
+        alt.retain(|r| inside(r.epoch));
+    }
     out.truth = truth;
     out.init = init;
+    out.meta.format_version = out.lowest_format_version();
     out
 }
 
@@ -227,4 +230,47 @@ pub fn run_cli(args: &FixturesArgs) -> Result<(), FixtureError> {
         println!("wrote {} ({total} bytes)", dir.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{BaroModel, Scenario, SimConfig, simulate_with};
+
+    /// A slice keeps the height rows and time tags of its window, and the
+    /// lowest format version of what is left.
+    #[test]
+    fn slice_carries_heights_and_time_tags() {
+        let cfg = SimConfig {
+            baro: Some(BaroModel::default()),
+            jitter_ms: 30.0,
+            ..SimConfig::default()
+        };
+        let ds = simulate_with(&cfg, Scenario::Exp1, 3, 0, 60).unwrap();
+        let s = slice(&ds, [20, 45]);
+        s.validate().unwrap();
+        assert_eq!(s.meta.format_version, 3);
+        let alt = s.alt.as_ref().unwrap();
+        assert_eq!(alt.len(), 25 * 3);
+        assert!(alt.iter().all(|r| (20..45).contains(&r.epoch)));
+        let whole = ds.alt.as_ref().unwrap();
+        assert_eq!(alt[..], whole[20 * 3..45 * 3]);
+        assert_eq!(s.ub[..], ds.ub[20 * 18..45 * 18]);
+        assert!(s.ub.iter().chain(&ds.ub).all(|r| r.t_meas_s.is_some()));
+        assert_eq!(
+            s.init.as_ref().unwrap()[1],
+            s.truth.as_ref().unwrap()[1].state
+        );
+        // Without time tags or faults: version 1; heights need none.
+        let plain = SimConfig {
+            jitter_ms: 0.0,
+            ..cfg
+        };
+        let ds = simulate_with(&plain, Scenario::Exp1Faults, 3, 0, 60).unwrap();
+        assert_eq!(ds.meta.format_version, 2);
+        let s = slice(&ds, [20, 45]);
+        assert!(s.meta.faults.is_empty(), "the families' faults start later");
+        assert_eq!(s.meta.format_version, 1);
+        assert_eq!(s.alt.as_ref().unwrap().len(), 25 * 3);
+    }
 }
