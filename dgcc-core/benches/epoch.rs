@@ -34,18 +34,12 @@ fn observe<T: Real>(i: usize, l: usize, t: f64, rng: &mut Rng) -> Obs<T> {
     let p = truth(i, t);
     let uu = (0..l)
         .filter(|&j| j != i)
-        .map(|j| UuRange {
-            peer: j,
-            range_m: T::lit(dist(p, truth(j, t)) + 1.5 * rng.normal()),
-        })
+        .map(|j| UuRange::new(j, T::lit(dist(p, truth(j, t)) + 1.5 * rng.normal())))
         .collect();
     let ub = SITE
         .iter()
         .enumerate()
-        .map(|(b, s)| UbRange {
-            station: b,
-            range_m: T::lit(dist(p, *s) + 2.0 * rng.normal()),
-        })
+        .map(|(b, s)| UbRange::new(b, T::lit(dist(p, *s) + 2.0 * rng.normal())))
         .collect();
     (uu, ub)
 }

@@ -57,16 +57,10 @@ fn run<T: Real>(epochs: u32) -> [f64; 3] {
             let p = truth(i, t);
             let uu: Vec<UuRange<T>> = (0..3)
                 .filter(|&j| j != i)
-                .map(|j| UuRange {
-                    peer: j,
-                    range_m: T::lit(dist(p, truth(j, t)) + noise()),
-                })
+                .map(|j| UuRange::new(j, T::lit(dist(p, truth(j, t)) + noise())))
                 .collect();
             let ub: Vec<UbRange<T>> = (0..6)
-                .map(|b| UbRange {
-                    station: b,
-                    range_m: T::lit(dist(p, SITE[b]) + noise()),
-                })
+                .map(|b| UbRange::new(b, T::lit(dist(p, SITE[b]) + noise())))
                 .collect();
             n.predict(k, T::lit(t)).unwrap();
             n.update(&uu, &ub).unwrap();

@@ -219,6 +219,21 @@ pub struct Params<T> {
     pub max_range_m: T,
     /// Predicted ranges below this are dropped (spec §3 guard), m (1e-3).
     pub min_predicted_range_m: T,
+    /// Largest accepted `|dt_s|` of a time-tagged range (`UbRange::dt_s`,
+    /// `UuRange::dt_s`), s, finite and >= 0 (0.5); a range beyond it is
+    /// dropped (`DropReason::TimeOffset`).
+    ///
+    /// **\[choice\]** not in the spec (docs/algorithm.md §3, time-tagged
+    /// ranges). A range is predicted at its time by constant-velocity
+    /// extrapolation, with H's velocity columns left out. At 0.5 s both
+    /// approximations stay well below the range noise of 1.5-2 m: the
+    /// neglected `dt g . dv` has std 0.25 m for a 0.5 m/s velocity std,
+    /// and a 2.6 m/s^2 manoeuvre (a 15 deg bank) moves the UAV
+    /// `a dt^2 / 2` = 0.33 m off the extrapolation. A logger that tags each
+    /// range to its nearest epoch has `|dt|` at most half an epoch, within
+    /// 0.5 s for every rate down to 1 Hz; an offset beyond is a corrupt tag
+    /// or a range of another epoch.
+    pub max_time_offset_s: T,
     /// The switches and constants of [`Algorithm::DgccRobust`] (unused by the eight).
     pub robust: RobustParams<T>,
 }
@@ -484,6 +499,7 @@ impl<T: Real> Default for Params<T> {
             mcc_tolerance: T::lit(1e-6),
             max_range_m: T::lit(1e6),
             min_predicted_range_m: T::lit(1e-3),
+            max_time_offset_s: T::lit(0.5),
             robust: RobustParams::default(),
         }
     }
@@ -497,7 +513,7 @@ impl<T: Real> Params<T> {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let pos = |v: T| v.finite() && v > T::zero();
         let unit = |v: T| v.finite() && v > T::zero() && v <= T::one();
-        let checks: [(bool, ConfigError); 18] = [
+        let checks: [(bool, ConfigError); 19] = [
             (pos(self.rate_hz), ConfigError::RateHz),
             (pos(self.sigma_p0), ConfigError::SigmaP0),
             (pos(self.sigma_v0), ConfigError::SigmaV0),
@@ -540,6 +556,10 @@ impl<T: Real> Params<T> {
             (
                 pos(self.min_predicted_range_m) && self.min_predicted_range_m < self.max_range_m,
                 ConfigError::RangeGuards,
+            ),
+            (
+                self.max_time_offset_s.finite() && self.max_time_offset_s >= T::zero(),
+                ConfigError::TimeOffset,
             ),
         ];
         for (ok, err) in checks {
@@ -589,6 +609,7 @@ impl<T: Real> Params<T> {
             mcc_tolerance: c(self.mcc_tolerance),
             max_range_m: c(self.max_range_m),
             min_predicted_range_m: c(self.min_predicted_range_m),
+            max_time_offset_s: c(self.max_time_offset_s),
             robust: self.robust.cast(),
         }
     }

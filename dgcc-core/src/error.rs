@@ -37,6 +37,8 @@ pub enum ConfigError {
     MccSigma,
     /// Range guards not positive, or min >= max.
     RangeGuards,
+    /// `max_time_offset_s` negative or not finite.
+    TimeOffset,
     /// A field of `RobustParams` is out of its stated range.
     Robust,
 }
@@ -62,6 +64,7 @@ impl core::fmt::Display for ConfigError {
             }
             ConfigError::MccSigma => "mcc_sigma must be finite and positive",
             ConfigError::RangeGuards => "range guards must be positive with min < max",
+            ConfigError::TimeOffset => "max_time_offset_s must be finite and not negative",
             ConfigError::Robust => "a robust parameter is out of its stated range",
         })
     }

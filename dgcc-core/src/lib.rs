@@ -25,9 +25,9 @@
 //! let mut uav: node!(f64, 3, 6) = Node::new(0, Algorithm::DgccAkf, Params::default(), site, &start).unwrap();
 //! uav.predict(0, 0.0).unwrap();
 //! let report = uav.update(
-//!     &[UuRange { peer: 1, range_m: 2000.4 }],
-//!     &[UbRange { station: 0, range_m: 4975.0 }, UbRange { station: 1, range_m: 8630.0 },
-//!       UbRange { station: 2, range_m: 22170.0 }],
+//!     &[UuRange::new(1, 2000.4)],
+//!     &[UbRange::new(0, 4975.0), UbRange::new(1, 8630.0),
+//!       UbRange::new(2, 22170.0)],
 //! ).unwrap();
 //! assert_eq!(report.links.reference, Some(0));
 //! let own = uav.message().unwrap();          // broadcast this ...

@@ -296,6 +296,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         let guards = Guards {
             min_predicted: self.params.min_predicted_range_m,
             max_range: self.params.max_range_m,
+            max_time_offset: self.params.max_time_offset_s,
         };
         let (mut rows, links) = observation::build::<T, L, N, B, M>(
             self.id,

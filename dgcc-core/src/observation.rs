@@ -8,7 +8,8 @@ use crate::real::Real;
 use crate::site::Site;
 use nalgebra::SVector;
 
-/// A two-way range this UAV holds for its link to `peer`, metres.
+/// A two-way range this UAV holds for its link to `peer`, metres, taken
+/// `dt_s` seconds after the epoch (docs/algorithm.md §3, time-tagged ranges).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -17,9 +18,41 @@ pub struct UuRange<T> {
     pub peer: usize,
     /// Clock-corrected two-way range, m.
     pub range_m: T,
+    /// The range's measurement time minus the epoch time, s (0 for a range
+    /// taken at the epoch; negative when taken before it). Both UAVs'
+    /// predicted positions are taken at this one time. A value that is not
+    /// finite or whose magnitude exceeds `Params::max_time_offset_s` drops
+    /// the link ([`DropReason::TimeOffset`]).
+    pub dt_s: T,
 }
 
-/// A range from this UAV to station `station`, metres.
+impl<T: Real> UuRange<T> {
+    /// A range taken at the epoch (`dt_s = 0`).
+    pub fn new(peer: usize, range_m: T) -> Self {
+        Self::at(peer, range_m, T::zero())
+    }
+
+    /// A range taken `dt_s` seconds after the epoch (before it if negative).
+    pub fn at(peer: usize, range_m: T, dt_s: T) -> Self {
+        UuRange {
+            peer,
+            range_m,
+            dt_s,
+        }
+    }
+
+    /// The same range in another precision (rounding to nearest for `f32`).
+    pub fn cast<U: Real>(&self) -> UuRange<U> {
+        UuRange::at(
+            self.peer,
+            U::lit(self.range_m.to_f64()),
+            U::lit(self.dt_s.to_f64()),
+        )
+    }
+}
+
+/// A range from this UAV to station `station`, metres, taken `dt_s` seconds
+/// after the epoch (docs/algorithm.md §3, time-tagged ranges).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -28,6 +61,37 @@ pub struct UbRange<T> {
     pub station: usize,
     /// Clock- and troposphere-corrected range, m.
     pub range_m: T,
+    /// The range's measurement time minus the epoch time, s (0 for a range
+    /// taken at the epoch; negative when taken before it). Each station's
+    /// range is predicted at its own time, also within a single difference.
+    /// A value that is not finite or whose magnitude exceeds
+    /// `Params::max_time_offset_s` drops the link ([`DropReason::TimeOffset`]).
+    pub dt_s: T,
+}
+
+impl<T: Real> UbRange<T> {
+    /// A range taken at the epoch (`dt_s = 0`).
+    pub fn new(station: usize, range_m: T) -> Self {
+        Self::at(station, range_m, T::zero())
+    }
+
+    /// A range taken `dt_s` seconds after the epoch (before it if negative).
+    pub fn at(station: usize, range_m: T, dt_s: T) -> Self {
+        UbRange {
+            station,
+            range_m,
+            dt_s,
+        }
+    }
+
+    /// The same range in another precision (rounding to nearest for `f32`).
+    pub fn cast<U: Real>(&self) -> UbRange<U> {
+        UbRange::at(
+            self.station,
+            U::lit(self.range_m.to_f64()),
+            U::lit(self.dt_s.to_f64()),
+        )
+    }
 }
 
 /// Why a link's range did not become (part of) a row.
@@ -50,6 +114,10 @@ pub enum DropReason {
     NotCooperative,
     /// The only visible station: a single difference needs two.
     LoneStation,
+    /// The range's time offset `dt_s` is not finite, or its magnitude
+    /// exceeds `Params::max_time_offset_s`: the tag is corrupt or belongs
+    /// to another epoch.
+    TimeOffset,
 }
 
 /// What became of one link at this epoch.
@@ -267,11 +335,26 @@ pub(crate) fn position<T: Real, const N: usize>(x: &SVector<T, N>, u: usize) -> 
     [x[3 * u], x[3 * u + 1], x[3 * u + 2]]
 }
 
+/// UAV `u`'s position `dt` seconds after the epoch, `p + v dt`, from the
+/// state's position and velocity blocks (`x = [p; v]`, spec §1). Exactly
+/// `p` when `dt == 0`: no `v * 0` is added, so a range taken at the epoch
+/// runs the arithmetic of an untagged one bit for bit.
+fn position_at<T: Real, const N: usize>(x: &SVector<T, N>, u: usize, dt: T) -> [T; 3] {
+    let p = position(x, u);
+    if dt == T::zero() {
+        return p;
+    }
+    let v = 3 * u + N / 2;
+    [p[0] + x[v] * dt, p[1] + x[v + 1] * dt, p[2] + x[v + 2] * dt]
+}
+
 /// Guard thresholds of §3.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Guards<T> {
     pub min_predicted: T,
     pub max_range: T,
+    /// Largest accepted `|dt_s|`, s (`Params::max_time_offset_s`).
+    pub max_time_offset: T,
 }
 
 fn check_range<T: Real>(range: T, guards: &Guards<T>) -> Result<(), DropReason> {
@@ -286,7 +369,37 @@ fn check_range<T: Real>(range: T, guards: &Guards<T>) -> Result<(), DropReason> 
     }
 }
 
+fn check_time<T: Real>(dt: T, guards: &Guards<T>) -> Result<(), DropReason> {
+    if dt.finite() && dt.abs() <= guards.max_time_offset {
+        Ok(())
+    } else {
+        Err(DropReason::TimeOffset)
+    }
+}
+
 /// Builds the rows of UAV `own` from its prior `x` (spec §3).
+///
+/// **Time-tagged ranges** (docs/algorithm.md §3). A range is predicted at
+/// its own measurement time, `dt_s` seconds after the epoch, from the
+/// prior's constant velocity: the own position is `p + v dt`, for a U-U row
+/// the peer's is `p_j + v_j dt` (the same `dt`: a two-way range is one
+/// measurement at one time), a station stays where it is; the direction `g`
+/// is taken at that time too, and each range of a single difference uses
+/// its own station's `dt`. `dt == 0` skips the velocity term, so an
+/// untagged range gives bit for bit the rows it gave before tags existed.
+///
+/// H keeps only its position columns. Exactly, `d rho / d v = dt g` (own
+/// block; `-dt g` in the peer's, `dt_ref u_ref - dt_b u_b` for a single
+/// difference): per row at most `|dt|` times the position columns, with
+/// `|dt| <= max_time_offset_s` (0.5 s) and about half an epoch (0.05 s at
+/// 10 Hz) for real loggers. Dropping them neglects the term `dt g . dv` of
+/// the linearised range, whose std is `|dt| sqrt(g^T P_vv g)`: 0.025 m for
+/// `dt` = 0.05 s and a 0.5 m/s velocity std, 0.25 m at the 0.5 s bound,
+/// against range noises of 1.5-2 m; it also forgoes the (as small)
+/// velocity information of the tag. Keeping them is not cheap with the
+/// sparse kernels (`kernels`): a row stores one 3-vector `g` and the peer,
+/// and every product with H would need a second 3-vector per row in the
+/// velocity blocks (twice the non-zeros, each kernel rewritten).
 ///
 /// `previous_reference` is the reference of the last epoch with a U-B group,
 /// for the change report. Never panics: every bad value becomes a
@@ -307,6 +420,7 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
 
     // U-U: validate in input order (first of duplicates wins), emit by ascending peer.
     let mut uu_range = [T::zero(); L];
+    let mut uu_dt = [T::zero(); L];
     for o in uu {
         let Some(status) = rep.peers.get_mut(o.peer) else {
             rep.unknown_ids = rep.unknown_ids.saturating_add(1);
@@ -321,18 +435,24 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
         } else if !cooperative {
             Err(DropReason::NotCooperative)
         } else {
-            check_range(o.range_m, guards).and_then(|()| {
-                let rho0 = norm3(sub3(p_own, position(x, o.peer)));
-                if rho0.finite() && rho0 >= guards.min_predicted {
-                    Ok(())
-                } else {
-                    Err(DropReason::TooClose)
-                }
-            })
+            check_range(o.range_m, guards)
+                .and_then(|()| check_time(o.dt_s, guards))
+                .and_then(|()| {
+                    let rho0 = norm3(sub3(
+                        position_at(x, own, o.dt_s),
+                        position_at(x, o.peer, o.dt_s),
+                    ));
+                    if rho0.finite() && rho0 >= guards.min_predicted {
+                        Ok(())
+                    } else {
+                        Err(DropReason::TooClose)
+                    }
+                })
         };
         match verdict {
             Ok(()) => {
                 uu_range[o.peer] = o.range_m;
+                uu_dt[o.peer] = o.dt_s;
                 *status = LinkStatus::Used;
             }
             Err(r) => *status = LinkStatus::Dropped(r),
@@ -340,7 +460,7 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
     }
     for j in 0..L {
         if rep.peers[j] == LinkStatus::Used {
-            let d = sub3(p_own, position(x, j));
+            let d = sub3(position_at(x, own, uu_dt[j]), position_at(x, j, uu_dt[j]));
             let rho0 = norm3(d);
             rows.push(
                 scale3(d, T::one() / rho0),
@@ -355,6 +475,7 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
     // U-B: validate, choose the reference, emit single differences.
     let mut ub_range = [T::zero(); B];
     let mut rho0 = [T::zero(); B];
+    let mut ub_dt = [T::zero(); B];
     let mut visible = 0usize;
     for o in ub {
         let Some(p_b) = site.position(o.station) else {
@@ -369,18 +490,21 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
             rep.duplicates = rep.duplicates.saturating_add(1);
             continue;
         }
-        let verdict = check_range(o.range_m, guards).and_then(|()| {
-            let r0 = norm3(sub3(p_own, p_b));
-            if r0.finite() && r0 >= guards.min_predicted {
-                Ok(r0)
-            } else {
-                Err(DropReason::TooClose)
-            }
-        });
+        let verdict = check_range(o.range_m, guards)
+            .and_then(|()| check_time(o.dt_s, guards))
+            .and_then(|()| {
+                let r0 = norm3(sub3(position_at(x, own, o.dt_s), p_b));
+                if r0.finite() && r0 >= guards.min_predicted {
+                    Ok(r0)
+                } else {
+                    Err(DropReason::TooClose)
+                }
+            });
         match verdict {
             Ok(r0) => {
                 ub_range[o.station] = o.range_m;
                 rho0[o.station] = r0;
+                ub_dt[o.station] = o.dt_s;
                 *status = LinkStatus::Used;
                 visible += 1;
             }
@@ -400,6 +524,8 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
         } else {
             // Highest elevation of p_own - p_b above the station's horizon;
             // ties go to the lowest id (strict comparison in ascending order).
+            // A choice of geometry: made at the epoch's prior position, not
+            // at the ranges' times (it does not depend on the time tags).
             let mut best: Option<(usize, T)> = None;
             for b in 0..B {
                 if rep.stations[b] != LinkStatus::Used {
@@ -418,7 +544,10 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
             best.map_or(designated, |(b, _)| b)
         };
         let p_ref = site.position(reference).unwrap_or(p_own);
-        let u_ref = scale3(sub3(p_own, p_ref), T::one() / rho0[reference]);
+        let u_ref = scale3(
+            sub3(position_at(x, own, ub_dt[reference]), p_ref),
+            T::one() / rho0[reference],
+        );
         for b in 0..B {
             if b == reference || rep.stations[b] != LinkStatus::Used {
                 continue;
@@ -426,7 +555,7 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
             let Some(p_b) = site.position(b) else {
                 continue;
             };
-            let u_b = scale3(sub3(p_own, p_b), T::one() / rho0[b]);
+            let u_b = scale3(sub3(position_at(x, own, ub_dt[b]), p_b), T::one() / rho0[b]);
             let z = (ub_range[reference] - ub_range[b]) - (rho0[reference] - rho0[b]);
             rows.push(sub3(u_ref, u_b), NO_PEER, z, b as u8);
         }
@@ -436,4 +565,301 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
         rows.reference = Some(reference as u8);
     }
     (rows, rep)
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use std::vec::Vec;
+
+    fn guards() -> Guards<f64> {
+        Guards {
+            min_predicted: 1e-3,
+            max_range: 1e6,
+            max_time_offset: 0.5,
+        }
+    }
+
+    /// One UAV (`x = [p; v]`, N = 6) at the origin flying 90 m/s east;
+    /// station 0 (the reference) 1000 m due east, station 1 1000 m north.
+    fn east() -> (SVector<f64, 6>, Site<f64, 2>) {
+        let x = SVector::<f64, 6>::from([0.0, 0.0, 0.0, 90.0, 0.0, 0.0]);
+        let site = Site::new(&[[1000.0, 0.0, 0.0], [0.0, 1000.0, 0.0]], 0).unwrap();
+        (x, site)
+    }
+
+    fn build1(x: &SVector<f64, 6>, site: &Site<f64, 2>, ub: &[UbRange<f64>]) -> Rows<f64, 1> {
+        build::<f64, 1, 6, 2, 1>(0, x, site, &[], ub, true, &guards(), None).0
+    }
+
+    /// The range to the east station taken 50 ms late is 4.5 m shorter
+    /// (90 m/s * 0.05 s): 995.5 m. With its tag the predicted range is the
+    /// same 995.5 m, so the single difference is 0 and the direction is
+    /// still due east; without it, the residual is the full -4.5 m.
+    #[test]
+    fn a_late_range_to_an_east_station_by_hand() {
+        let (x, site) = east();
+        let tagged = build1(
+            &x,
+            &site,
+            &[UbRange::at(0, 995.5, 0.05), UbRange::new(1, 1000.0)],
+        );
+        assert_eq!(tagged.len(), 1);
+        // z = (995.5 - 1000) - (995.5 - 1000), every term exact in f64.
+        assert_eq!(tagged.residuals(), &[0.0]);
+        // u_ref = (4.5 - 1000, 0, 0) / 995.5 = (-1, 0, 0), u_1 = (0, -1, 0).
+        assert_eq!(tagged.g[0], [-1.0, 1.0, 0.0]);
+        let untagged = build1(
+            &x,
+            &site,
+            &[UbRange::new(0, 995.5), UbRange::new(1, 1000.0)],
+        );
+        assert_eq!(untagged.residuals(), &[-4.5]);
+        assert_eq!(untagged.g[0], [-1.0, 1.0, 0.0]);
+    }
+
+    /// Each range of a single difference is predicted at its own station's
+    /// time: the reference 50 ms late, station 1 100 ms early, with the
+    /// UAV now also climbing. Ranges from the truth at those times give
+    /// residuals of zero (to rounding); the directions are those at the
+    /// two times.
+    #[test]
+    fn single_difference_with_a_time_per_station() {
+        let x = SVector::<f64, 6>::from([100.0, -50.0, 4500.0, 90.0, 10.0, 3.0]);
+        let site = Site::new(&[[8000.0, 6000.0, 47.0], [-12000.0, 17000.0, 61.0]], 0).unwrap();
+        let at = |dt: f64| [100.0 + 90.0 * dt, -50.0 + 10.0 * dt, 4500.0 + 3.0 * dt];
+        let d = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let n = |a: [f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        let (d0, d1) = (
+            d(at(0.05), [8000.0, 6000.0, 47.0]),
+            d(at(-0.1), [-12000.0, 17000.0, 61.0]),
+        );
+        let (r0, r1) = (n(d0), n(d1));
+        let rows = build1(
+            &x,
+            &site,
+            &[UbRange::at(0, r0, 0.05), UbRange::at(1, r1, -0.1)],
+        );
+        assert_eq!(rows.len(), 1);
+        assert!(rows.residuals()[0].abs() < 1e-9, "{:?}", rows.residuals());
+        for k in 0..3 {
+            let want = d0[k] / r0 - d1[k] / r1;
+            assert!((rows.g[0][k] - want).abs() < 1e-15, "g[{k}]");
+        }
+        // Untagged, the same ranges leave the motion in the residual: to
+        // first order 0.05 s times the reference's range rate v . u_0
+        // (-69.545 m/s) minus -0.1 s times station 1's (+43.597 m/s), i.e.
+        // -3.477 m + 4.360 m = +0.88 m.
+        let e = build1(&x, &site, &[UbRange::new(0, r0), UbRange::new(1, r1)]);
+        let z = e.residuals()[0];
+        let x0 = [100.0, -50.0, 4500.0];
+        let (e0, e1) = (
+            d(x0, [8000.0, 6000.0, 47.0]),
+            d(x0, [-12000.0, 17000.0, 61.0]),
+        );
+        let rate = |u: [f64; 3]| (90.0 * u[0] + 10.0 * u[1] + 3.0 * u[2]) / n(u);
+        assert!((rate(e0) + 69.545).abs() < 1e-3 && (rate(e1) - 43.597).abs() < 1e-3);
+        let first_order = 0.05 * rate(e0) + 0.1 * rate(e1);
+        assert!((z - first_order).abs() < 0.01, "{z} vs {first_order}");
+        assert!((z - 0.88).abs() < 0.01, "{z}");
+    }
+
+    /// U-U with both UAVs moving: UAV 0 at the origin flying 90 m/s east,
+    /// UAV 1 1000 m east of it flying 90 m/s north. 50 ms late they are at
+    /// (4.5, 0, 0) and (1000, 4.5, 0): the range is sqrt(995.5^2 + 4.5^2).
+    /// Both UAVs' positions are taken at that one time.
+    #[test]
+    fn u_u_range_with_both_uavs_moving() {
+        // x = [p0; p1; v0; v1] (N = 12).
+        let x = SVector::<f64, 12>::from([
+            0.0, 0.0, 0.0, 1000.0, 0.0, 0.0, 90.0, 0.0, 0.0, 0.0, 90.0, 0.0,
+        ]);
+        let site = Site::<f64, 2>::new(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], 0).unwrap();
+        let rho = (995.5f64 * 995.5 + 4.5 * 4.5).sqrt();
+        let run = |uu: UuRange<f64>| {
+            build::<f64, 2, 12, 2, 2>(0, &x, &site, &[uu], &[], true, &guards(), None).0
+        };
+        let tagged = run(UuRange::at(1, rho, 0.05));
+        assert_eq!((tagged.len(), tagged.uu_len()), (1, 1));
+        assert_eq!(tagged.residuals(), &[0.0]);
+        let g = tagged.g[0];
+        let want = [-995.5 / rho, -4.5 / rho, 0.0];
+        assert!((0..3).all(|k| (g[k] - want[k]).abs() < 1e-15), "{g:?}");
+        // H: +g in UAV 0's position block, -g in UAV 1's, nothing in the
+        // velocity blocks (docs/algorithm.md §3, time-tagged ranges).
+        let mut h = [0.0; 12];
+        tagged.h_row(0, &mut h);
+        assert_eq!(&h[..6], &[g[0], g[1], g[2], -g[0], -g[1], -g[2]]);
+        assert_eq!(&h[6..], &[0.0; 6]);
+        // Untagged: the 4.49 m the pair closed in 50 ms is left in z.
+        let untagged = run(UuRange::new(1, rho));
+        assert_eq!(untagged.residuals(), &[rho - 1000.0]);
+        assert!((rho - 1000.0 + 4.4898).abs() < 1e-4);
+        assert_eq!(untagged.g[0], [-1.0, 0.0, 0.0]);
+    }
+
+    /// A tag that is not finite or beyond `max_time_offset` (0.5 s) drops
+    /// its link (both kinds); 0.5 s itself is accepted. The range guards
+    /// come first, the geometry after.
+    #[test]
+    fn bad_time_offsets_drop_the_link() {
+        let x = SVector::<f64, 12>::from([
+            0.0, 0.0, 0.0, 1000.0, 0.0, 0.0, 90.0, 0.0, 0.0, 0.0, 90.0, 0.0,
+        ]);
+        let site = Site::<f64, 3>::new(
+            &[[1000.0, 0.0, 0.0], [0.0, 1000.0, 0.0], [0.0, -1000.0, 0.0]],
+            0,
+        )
+        .unwrap();
+        let drop = LinkStatus::Dropped(DropReason::TimeOffset);
+        for bad in [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.5000001,
+            -0.6,
+            1e300,
+        ] {
+            let (rows, rep) = build::<f64, 2, 12, 3, 3>(
+                0,
+                &x,
+                &site,
+                &[UuRange::at(1, 1000.0, bad)],
+                &[
+                    UbRange::at(0, 1000.0, bad),
+                    UbRange::new(1, 1000.0),
+                    UbRange::at(2, 1000.0, -0.5),
+                ],
+                true,
+                &guards(),
+                None,
+            );
+            assert_eq!(rep.peers, [LinkStatus::Absent, drop], "{bad}");
+            // Station 0 gone: the highest-elevation tie goes to station 1.
+            assert_eq!(
+                rep.stations,
+                [drop, LinkStatus::Reference, LinkStatus::Used],
+                "{bad}"
+            );
+            assert_eq!((rows.len(), rows.uu_len()), (1, 0));
+            assert!(rows.residuals()[0].is_finite());
+        }
+        // A bad range is reported as such whatever its tag.
+        let (_, rep) = build::<f64, 2, 12, 3, 3>(
+            0,
+            &x,
+            &site,
+            &[UuRange::at(1, f64::NAN, f64::NAN)],
+            &[UbRange::at(0, -1.0, 9.0)],
+            true,
+            &guards(),
+            None,
+        );
+        assert_eq!(rep.peers[1], LinkStatus::Dropped(DropReason::NonFinite));
+        assert_eq!(
+            rep.stations[0],
+            LinkStatus::Dropped(DropReason::NonPositive)
+        );
+    }
+
+    /// A tag that moves a UAV onto the other ends the link as too close:
+    /// the guard is evaluated at the measurement time.
+    #[test]
+    fn too_close_is_judged_at_the_measurement_time() {
+        // UAV 0 at the origin flying 100 m/s east, UAV 1 at rest 40 m east.
+        let x = SVector::<f64, 12>::from([
+            0.0, 0.0, 0.0, 40.0, 0.0, 0.0, 100.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        ]);
+        let site = Site::<f64, 1>::new(&[[40.0, 0.0, 0.0]], 0).unwrap();
+        let (rows, rep) = build::<f64, 2, 12, 1, 1>(
+            0,
+            &x,
+            &site,
+            &[UuRange::at(1, 1.0, 0.4)],
+            &[UbRange::at(0, 1.0, 0.4)],
+            true,
+            &guards(),
+            None,
+        );
+        assert!(rows.is_empty());
+        assert_eq!(rep.peers[1], LinkStatus::Dropped(DropReason::TooClose));
+        assert_eq!(rep.stations[0], LinkStatus::Dropped(DropReason::TooClose));
+    }
+
+    /// `dt = 0` (and `-0`) is today's arithmetic bit for bit: the rows equal
+    /// the formulas of spec §3 at the epoch's positions, written out here
+    /// as the builder had them before tags, and a zero tag on one link
+    /// leaves its row bit-identical when another link is tagged.
+    #[test]
+    fn a_zero_tag_is_bit_identical_to_the_untagged_path() {
+        let x = SVector::<f64, 18>::from([
+            1234.5, -2345.25, 4501.125, 3000.1, 2000.2, 4499.9, -1000.3, 5000.7, 4600.1, 88.1,
+            -12.3, 1.7, 90.5, 3.3, -0.4, -7.5, 89.9, 0.9,
+        ]);
+        let sites = crate::site::SPEC_SITE_ENU;
+        let site = Site::<f64, 6>::new(&sites, 0).unwrap();
+        let ranges = [4975.1, 8630.2, 22170.3, 24000.4, 20100.5, 32000.6];
+        let (uu_r, zero) = ([2000.4, 6100.3], [0.0, -0.0]);
+        let run = |dts: [f64; 2], ub_dt: f64| {
+            let uu = [
+                UuRange::at(1, uu_r[0], dts[0]),
+                UuRange::at(2, uu_r[1], dts[1]),
+            ];
+            let ub: [UbRange<f64>; 6] = core::array::from_fn(|b| {
+                UbRange::at(b, ranges[b], if b == 0 { ub_dt } else { 0.0 })
+            });
+            build::<f64, 3, 18, 6, 7>(0, &x, &site, &uu, &ub, true, &guards(), Some(0)).0
+        };
+        let new = {
+            let uu = [UuRange::new(1, uu_r[0]), UuRange::new(2, uu_r[1])];
+            let ub: [UbRange<f64>; 6] = core::array::from_fn(|b| UbRange::new(b, ranges[b]));
+            build::<f64, 3, 18, 6, 7>(0, &x, &site, &uu, &ub, true, &guards(), Some(0)).0
+        };
+        // The formulas at the epoch, spelled out (spec §3).
+        let p = [x[0], x[1], x[2]];
+        let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let nrm = |a: [f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        let sc = |a: [f64; 3], s: f64| [a[0] * s, a[1] * s, a[2] * s];
+        let mut g = Vec::<[f64; 3]>::new();
+        let mut z = Vec::<f64>::new();
+        for (j, r) in [(1, uu_r[0]), (2, uu_r[1])] {
+            let d = sub(p, [x[3 * j], x[3 * j + 1], x[3 * j + 2]]);
+            let rho = nrm(d);
+            g.push(sc(d, 1.0 / rho));
+            z.push(r - rho);
+        }
+        let rho_ref = nrm(sub(p, sites[0]));
+        let u_ref = sc(sub(p, sites[0]), 1.0 / rho_ref);
+        for b in 1..6 {
+            let rho_b = nrm(sub(p, sites[b]));
+            g.push(sub(u_ref, sc(sub(p, sites[b]), 1.0 / rho_b)));
+            z.push((ranges[0] - ranges[b]) - (rho_ref - rho_b));
+        }
+        let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        for rows in [new, run(zero, 0.0), run([-0.0, 0.0], -0.0)] {
+            assert_eq!(rows.len(), 7);
+            assert_eq!(bits(rows.residuals()), bits(&z));
+            for r in 0..7 {
+                assert_eq!(bits(&rows.g[r]), bits(&g[r]), "row {r}");
+            }
+        }
+        // Peer 1 tagged: peer 2's row and the single differences unchanged.
+        let one = run([0.03, 0.0], 0.0);
+        assert_ne!(one.z[0].to_bits(), z[0].to_bits());
+        assert_eq!(bits(&one.residuals()[1..]), bits(&z[1..]));
+        // The reference tagged: every single difference moves, U-U does not.
+        let r = run(zero, 0.03);
+        assert_eq!(bits(&r.residuals()[..2]), bits(&z[..2]));
+        assert!((2..7).all(|i| r.z[i].to_bits() != z[i].to_bits()));
+    }
+
+    #[test]
+    fn cast_keeps_the_fields() {
+        let a = UbRange::at(3, 4975.25, -0.0625).cast::<f32>();
+        assert_eq!((a.station, a.range_m, a.dt_s), (3, 4975.25f32, -0.0625f32));
+        let b = UuRange::at(2, 2000.5f32, 0.125).cast::<f64>();
+        assert_eq!((b.peer, b.range_m, b.dt_s), (2, 2000.5, 0.125));
+        assert_eq!(UbRange::new(1, 7.0f64).dt_s.to_bits(), 0);
+    }
 }

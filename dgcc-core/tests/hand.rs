@@ -27,19 +27,7 @@ fn one_uav_single_difference_update_by_hand() {
         Node::new(0, Algorithm::DEkf, Params::default(), site, &start).unwrap();
     n.predict(0, 0.0).unwrap();
     let rep = n
-        .update(
-            &[],
-            &[
-                UbRange {
-                    station: 0,
-                    range_m: 102.08,
-                },
-                UbRange {
-                    station: 1,
-                    range_m: 100.0,
-                },
-            ],
-        )
+        .update(&[], &[UbRange::new(0, 102.08), UbRange::new(1, 100.0)])
         .unwrap();
     assert_eq!(rep.outcome, UpdateOutcome::Updated);
     assert_eq!(rep.links.reference, Some(0));
@@ -241,20 +229,8 @@ fn structured_prediction_equals_the_dense_formula() {
         n.predict(k, 0.1 * k as f64).unwrap();
         let rep = n
             .update(
-                &[dgcc_core::UuRange {
-                    peer: 0,
-                    range_m: 4480.0 + k as f64,
-                }],
-                &[
-                    UbRange {
-                        station: 0,
-                        range_m: 5000.0,
-                    },
-                    UbRange {
-                        station: 1,
-                        range_m: 4600.0,
-                    },
-                ],
+                &[dgcc_core::UuRange::new(0, 4480.0 + k as f64)],
+                &[UbRange::new(0, 5000.0), UbRange::new(1, 4600.0)],
             )
             .unwrap();
         assert_eq!(rep.outcome, UpdateOutcome::Updated);

@@ -16,10 +16,7 @@ fn ranges() -> Vec<UbRange<f64>> {
                 .map(|a| (TRUTH[a] - STATIONS[b][a]).powi(2))
                 .sum::<f64>()
                 .sqrt();
-            UbRange {
-                station: b,
-                range_m: d + ERR[b],
-            }
+            UbRange::new(b, d + ERR[b])
         })
         .collect()
 }

@@ -45,9 +45,11 @@ fn unit(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// Noise-free ranges from the truth; `fault` is added to station 3's range.
 fn ranges(fault: f64) -> Vec<UbRange<f64>> {
     (0..4)
-        .map(|b| UbRange {
-            station: b,
-            range_m: dist(TRUTH, STATIONS[b]) + if b == 3 { fault } else { 0.0 },
+        .map(|b| {
+            UbRange::new(
+                b,
+                dist(TRUTH, STATIONS[b]) + if b == 3 { fault } else { 0.0 },
+            )
         })
         .collect()
 }

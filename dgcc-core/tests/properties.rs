@@ -208,34 +208,25 @@ fn swarm_case<T: Real>(
             let mut ub = Vec::new();
             for j in 0..3 {
                 if j != i && rng.uniform() > loss {
-                    uu.push(UuRange {
-                        peer: j,
-                        range_m: T::lit(corrupt(&mut rng, dist(pos[i], pos[j]), fault_rate)),
-                    });
+                    uu.push(UuRange::new(
+                        j,
+                        T::lit(corrupt(&mut rng, dist(pos[i], pos[j]), fault_rate)),
+                    ));
                 }
             }
             for (b, s) in w.stations.iter().enumerate() {
                 if rng.uniform() > loss {
-                    ub.push(UbRange {
-                        station: b,
-                        range_m: T::lit(corrupt(&mut rng, dist(pos[i], *s), fault_rate)),
-                    });
+                    ub.push(UbRange::new(
+                        b,
+                        T::lit(corrupt(&mut rng, dist(pos[i], *s), fault_rate)),
+                    ));
                 }
             }
             if rng.uniform() < fault_rate {
                 // Unknown ids, self links and duplicates.
-                uu.push(UuRange {
-                    peer: 9,
-                    range_m: T::lit(100.0),
-                });
-                uu.push(UuRange {
-                    peer: i,
-                    range_m: T::lit(100.0),
-                });
-                ub.push(UbRange {
-                    station: 17,
-                    range_m: T::lit(100.0),
-                });
+                uu.push(UuRange::new(9, T::lit(100.0)));
+                uu.push(UuRange::new(i, T::lit(100.0)));
+                ub.push(UbRange::new(17, T::lit(100.0)));
                 if let Some(d) = ub.first().copied() {
                     ub.push(d);
                 }
@@ -310,22 +301,13 @@ fn s_ekf_case<T: Real>(seed: u64, fault_rate: f64, loss: f64, epochs: u32) -> Re
         let mut ub: Vec<UbRange<T>> = Vec::new();
         for b in 0..6 {
             if rng.uniform() > loss {
-                ub.push(UbRange {
-                    station: b,
-                    range_m: T::lit(corrupt(&mut rng, dist(pos, w.stations[b]), fault_rate)),
-                });
+                ub.push(UbRange::new(
+                    b,
+                    T::lit(corrupt(&mut rng, dist(pos, w.stations[b]), fault_rate)),
+                ));
             }
         }
-        let uu = [
-            UuRange {
-                peer: 0,
-                range_m: T::lit(5.0),
-            },
-            UuRange {
-                peer: 1,
-                range_m: T::lit(5.0),
-            },
-        ];
+        let uu = [UuRange::new(0, T::lit(5.0)), UuRange::new(1, T::lit(5.0))];
         n.update(&uu, &ub).map_err(|e| e.to_string())?;
         spd(n.covariance())?;
         let rep = n.fuse(&[]).map_err(|e| e.to_string())?;
@@ -377,8 +359,8 @@ proptest! {
             let init = common::initial::<f64>();
             let mut n = Node3::<f64>::new(1, algo, Params::default(), site, &init).unwrap();
             n.predict(0, 0.0).unwrap();
-            let uu: Vec<UuRange<f64>> = ranges.iter().zip(&ids).map(|(r, i)| UuRange { peer: *i % 5, range_m: f64::from_bits(*r) }).collect();
-            let ub: Vec<UbRange<f64>> = ranges.iter().zip(ids.iter().rev()).map(|(r, i)| UbRange { station: *i % 9, range_m: f64::from_bits(r.rotate_left(7)) }).collect();
+            let uu: Vec<UuRange<f64>> = ranges.iter().zip(&ids).map(|(r, i)| UuRange::new(*i % 5, f64::from_bits(*r))).collect();
+            let ub: Vec<UbRange<f64>> = ranges.iter().zip(ids.iter().rev()).map(|(r, i)| UbRange::new(*i % 9, f64::from_bits(r.rotate_left(7)))).collect();
             n.update(&uu, &ub).unwrap();
             prop_assert!(spd(n.covariance()).is_ok());
             let own = n.message().unwrap();

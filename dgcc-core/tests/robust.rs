@@ -43,17 +43,11 @@ fn faulted(
     let obs = observe(k, &mut rng, 0.0, 0.0, false);
     let uu = obs.uu[0]
         .iter()
-        .map(|o| UuRange {
-            peer: o.peer,
-            range_m: o.range_m + uu_fault[o.peer],
-        })
+        .map(|o| UuRange::new(o.peer, o.range_m + uu_fault[o.peer]))
         .collect();
     let ub = obs.ub[0]
         .iter()
-        .map(|o| UbRange {
-            station: o.station,
-            range_m: o.range_m + ub_fault[o.station],
-        })
+        .map(|o| UbRange::new(o.station, o.range_m + ub_fault[o.station]))
         .collect();
     (uu, ub)
 }
@@ -249,17 +243,11 @@ fn a_manoeuvre_inflates_the_process_noise_not_the_links() {
     let ub: Vec<UbRange<f64>> = common::SITE
         .iter()
         .enumerate()
-        .map(|(b, s)| UbRange {
-            station: b,
-            range_m: d(shifted, *s),
-        })
+        .map(|(b, s)| UbRange::new(b, d(shifted, *s)))
         .collect();
     let uu: Vec<UuRange<f64>> = obs.uu[0]
         .iter()
-        .map(|o| UuRange {
-            peer: o.peer,
-            range_m: d(shifted, truth(o.peer, 10.0).pos),
-        })
+        .map(|o| UuRange::new(o.peer, d(shifted, truth(o.peer, 10.0).pos)))
         .collect();
     let rep = n.update(&uu, &ub).unwrap();
     let rb = rep.robust.unwrap();

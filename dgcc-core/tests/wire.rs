@@ -405,23 +405,11 @@ fn through_the_filter() {
         Node::new(0, Algorithm::DgccAkf, Params::default(), site, &start).unwrap();
     uav.predict(0, 0.0).unwrap();
     uav.update(
-        &[UuRange {
-            peer: 1,
-            range_m: 2000.4,
-        }],
+        &[UuRange::new(1, 2000.4)],
         &[
-            UbRange {
-                station: 0,
-                range_m: 4975.0,
-            },
-            UbRange {
-                station: 1,
-                range_m: 8630.0,
-            },
-            UbRange {
-                station: 2,
-                range_m: 22170.0,
-            },
+            UbRange::new(0, 4975.0),
+            UbRange::new(1, 8630.0),
+            UbRange::new(2, 22170.0),
         ],
     )
     .unwrap();

@@ -154,10 +154,7 @@ impl Slice {
             let r = f32_at(self.bytes, o + 4 * slot);
             slot += 1;
             if j < l && !r.is_nan() {
-                let _ = v.push(UuRange {
-                    peer: j,
-                    range_m: r,
-                });
+                let _ = v.push(UuRange::new(j, r));
             }
         }
         v
@@ -170,10 +167,7 @@ impl Slice {
         for b in 0..self.stations {
             let r = f32_at(self.bytes, o + 4 * b);
             if !r.is_nan() {
-                let _ = v.push(UbRange {
-                    station: b,
-                    range_m: r,
-                });
+                let _ = v.push(UbRange::new(b, r));
             }
         }
         v

@@ -75,6 +75,19 @@ pub struct ProcessedEpoch {
     pub t_s: f64,
 }
 
+/// Whether [`Prepared`] hands the rows' measurement times to the core
+/// (docs/algorithm.md §3, time-tagged ranges).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TimeTags {
+    /// `dt_s = t_meas_s - t_s` for every row that has a `t_meas_s`, exactly
+    /// 0 for a row without one.
+    #[default]
+    Use,
+    /// `dt_s = 0` for every row: every range as if taken at its epoch
+    /// (`dgcc run --ignore-time-tags`, the "without the tags" comparison).
+    Ignore,
+}
+
 /// A dataset in the core's types: the processed epochs (those with any row,
 /// spec §6a) and, per epoch and UAV, its U-U and U-B ranges.
 #[derive(Clone, Debug)]
@@ -87,6 +100,8 @@ pub struct Prepared {
     pub station_ids: Vec<usize>,
     /// Processed epochs, ascending.
     pub epochs: Vec<ProcessedEpoch>,
+    /// Whether the rows carry their time offsets ([`TimeTags`]).
+    pub time_tags: TimeTags,
     uu: Vec<UuRange<f64>>,
     ub: Vec<UbRange<f64>>,
     /// `uu[uu_off[e * L + i]..uu_off[e * L + i + 1]]` are UAV i's rows of epoch e.
@@ -101,7 +116,17 @@ impl Prepared {
     /// The dataset need not be validated (the swarm validates it first, the
     /// Monte Carlo redraws are not): a station id or reference outside the
     /// site, or a row's UAV not below `meta.uavs`, is an error, not a guess.
+    /// The rows carry their time tags ([`TimeTags::Use`]).
     pub fn new(ds: &Dataset, uu_override: Option<&[UuRow]>) -> Result<Self, EngineError> {
+        Self::with_time_tags(ds, uu_override, TimeTags::Use)
+    }
+
+    /// [`Prepared::new`], with the rows' time tags used or ignored.
+    pub fn with_time_tags(
+        ds: &Dataset,
+        uu_override: Option<&[UuRow]>,
+        time_tags: TimeTags,
+    ) -> Result<Self, EngineError> {
         let uavs = ds.meta.uavs;
         if uavs == 0 || uavs > MAX_UAVS {
             return Err(EngineError::Uavs(uavs));
@@ -137,14 +162,16 @@ impl Prepared {
             Ok(keys.partition_point(|k| k.0 < epoch) * uavs + uav)
         };
         let slots = keys.len() * uavs;
+        // A row's offset from its epoch, s: exactly 0 without a tag.
+        let dt = |t_meas_s: Option<f64>, t_s: f64| match time_tags {
+            TimeTags::Use => t_meas_s.map_or(0.0, |t| t - t_s),
+            TimeTags::Ignore => 0.0,
+        };
         // Counting sort into (epoch, uav) buckets, stable in the input order,
         // then each bucket sorted by peer / station.
         let mut uu_b: Vec<Vec<UuRange<f64>>> = vec![Vec::new(); slots];
         for r in uu_rows {
-            uu_b[slot(r.epoch, r.uav)?].push(UuRange {
-                peer: r.peer,
-                range_m: r.range_m,
-            });
+            uu_b[slot(r.epoch, r.uav)?].push(UuRange::at(r.peer, r.range_m, dt(r.t_meas_s, r.t_s)));
         }
         let mut ub_b: Vec<Vec<UbRange<f64>>> = vec![Vec::new(); slots];
         for r in &ds.ub {
@@ -154,10 +181,11 @@ impl Prepared {
                     uav: r.uav,
                     station: r.station,
                 })?;
-            ub_b[slot(r.epoch, r.uav)?].push(UbRange {
+            ub_b[slot(r.epoch, r.uav)?].push(UbRange::at(
                 station,
-                range_m: r.range_m,
-            });
+                r.range_m,
+                dt(r.t_meas_s, r.t_s),
+            ));
         }
         let (mut uu, mut ub) = (Vec::new(), Vec::new());
         let (mut uu_off, mut ub_off) = (vec![0], vec![0]);
@@ -177,6 +205,7 @@ impl Prepared {
                 .into_iter()
                 .map(|(epoch, t_s)| ProcessedEpoch { epoch, t_s })
                 .collect(),
+            time_tags,
             uu,
             ub,
             uu_off,
@@ -429,10 +458,7 @@ mod tests {
                             .ub
                             .iter()
                             .filter(|r| r.epoch == k && r.uav == i)
-                            .map(|r| UbRange {
-                                station: r.station,
-                                range_m: r.range_m,
-                            })
+                            .map(|r| UbRange::at(r.station, r.range_m, r.t_meas() - r.t_s))
                             .collect();
                         n.predict(k, f64::from(k) / 10.0).unwrap();
                         n.update(&[], &ub).unwrap();
@@ -450,19 +476,13 @@ mod tests {
                             .ub
                             .iter()
                             .filter(|r| r.epoch == k && r.uav == i)
-                            .map(|r| UbRange {
-                                station: r.station,
-                                range_m: r.range_m,
-                            })
+                            .map(|r| UbRange::at(r.station, r.range_m, r.t_meas() - r.t_s))
                             .collect();
                         let uu: Vec<UuRange<f64>> = ds
                             .uu
                             .iter()
                             .filter(|r| r.epoch == k && r.uav == i)
-                            .map(|r| UuRange {
-                                peer: r.peer,
-                                range_m: r.range_m,
-                            })
+                            .map(|r| UuRange::at(r.peer, r.range_m, r.t_meas() - r.t_s))
                             .collect();
                         n.predict(k, f64::from(k) / 10.0).unwrap();
                         n.update(&uu, &ub).unwrap();

@@ -214,10 +214,7 @@ impl Slice {
             let r = self.records[k].uu[i][slot];
             slot += 1;
             if j < l && !r.is_nan() {
-                v.push(UuRange {
-                    peer: j,
-                    range_m: T::lit(r as f64),
-                });
+                v.push(UuRange::new(j, T::lit(r as f64)));
             }
         }
         v
@@ -229,10 +226,7 @@ impl Slice {
             .iter()
             .enumerate()
             .filter(|(_, r)| !r.is_nan())
-            .map(|(b, &r)| UbRange {
-                station: b,
-                range_m: T::lit(r as f64),
-            })
+            .map(|(b, &r)| UbRange::new(b, T::lit(r as f64)))
             .collect()
     }
 

@@ -43,37 +43,21 @@ pub fn observe(k: u32, rng: &mut Rng, s_ub: f64, s_uu: f64, fault: bool) -> Epoc
                 if fault && i == 2 && (100..150).contains(&k) {
                     r += 15.0 + 8.0 * rng.normal();
                 }
-                uu[i].push(UuRange {
-                    peer: j,
-                    range_m: r,
-                });
+                uu[i].push(UuRange::new(j, r));
             }
         }
         for (b, p) in SITE.iter().enumerate() {
-            ub[i].push(UbRange {
-                station: b,
-                range_m: dist(pos[i], *p) + s_ub * rng.normal(),
-            });
+            ub[i].push(UbRange::new(b, dist(pos[i], *p) + s_ub * rng.normal()));
         }
     }
     EpochObs { uu, ub }
 }
 
 pub fn cast_uu<T: Real>(v: &[UuRange<f64>]) -> Vec<UuRange<T>> {
-    v.iter()
-        .map(|o| UuRange {
-            peer: o.peer,
-            range_m: T::lit(o.range_m),
-        })
-        .collect()
+    v.iter().map(UuRange::cast).collect()
 }
 pub fn cast_ub<T: Real>(v: &[UbRange<f64>]) -> Vec<UbRange<T>> {
-    v.iter()
-        .map(|o| UbRange {
-            station: o.station,
-            range_m: T::lit(o.range_m),
-        })
-        .collect()
+    v.iter().map(UbRange::cast).collect()
 }
 
 pub fn site<T: Real>() -> Site<T, 6> {

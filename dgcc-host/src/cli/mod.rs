@@ -35,7 +35,7 @@ use crate::Error;
 use crate::consistency::{self, ConsistencyRow};
 use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::dataset::{Meta, Period, PeriodName};
-use crate::engine::{Prepared, Start};
+use crate::engine::{Prepared, Start, TimeTags};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
     self, Candidate, Grid, McOptions, SummaryRow, Task, cells, eval_periods, scenario_task,
@@ -138,6 +138,9 @@ pub struct ParamArgs {
     /// Predicted ranges below this are dropped, m.
     #[arg(long, default_value_t = Params::<f64>::default().min_predicted_range_m)]
     pub min_predicted_range_m: f64,
+    /// Ranges taken more than this from their epoch (|t_meas_s - t_s|) are dropped, s.
+    #[arg(long, default_value_t = Params::<f64>::default().max_time_offset_s)]
+    pub max_time_offset_s: f64,
 }
 
 impl ParamArgs {
@@ -164,6 +167,7 @@ impl ParamArgs {
             mcc_tolerance: self.mcc_tolerance,
             max_range_m: self.max_range_m,
             min_predicted_range_m: self.min_predicted_range_m,
+            max_time_offset_s: self.max_time_offset_s,
             robust: Default::default(),
         };
         p.validate().map_err(|e| {

@@ -36,6 +36,11 @@ pub struct RunArgs {
     /// exclusion, spec §11): D-EKF runs on it too, for the clairvoyant cost.
     #[arg(long, requires = "twin")]
     pub clairvoyant: Option<PathBuf>,
+    /// Ignore the ranges' time tags (`t_meas_s`, docs/formats.md): every
+    /// range as if taken at its epoch (dt = 0), in every run and twin, to
+    /// compare with and without the tags on the same data (spec §3).
+    #[arg(long)]
+    pub ignore_time_tags: bool,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -62,14 +67,15 @@ pub(super) fn replay_evaluation_periods(meta: &Meta) -> Vec<Period> {
 
 /// The runs of a replay Monte Carlo (spec §9): run 0 is `ds` as recorded
 /// (`prep`, `start`), run k >= 1 has every U-U row redrawn from the truth
-/// with `seed`.
+/// with `seed` (and `prep`'s [`TimeTags`]).
 fn replay_runs<'a>(ds: &'a Dataset, seed: u64, prep: Prepared, start: Start) -> Box<MakeRun<'a>> {
     Box::new(move |k| {
         if k == 0 {
             Ok((prep.clone(), start.clone()))
         } else {
             let uu = redraw_all(ds, seed, k)?;
-            Ok((Prepared::new(ds, Some(&uu))?, start.clone()))
+            let redrawn = Prepared::with_time_tags(ds, Some(&uu), prep.time_tags)?;
+            Ok((redrawn, start.clone()))
         }
     })
 }
@@ -83,7 +89,8 @@ pub(super) const TWIN_TRUTH_TOLERANCE_M: f64 = 1e-6;
 /// task's grid, periods and cells, after checking that the twin has the
 /// same UAVs, truth epochs and truth; run 0 as recorded, run k >= 1 with
 /// every U-U row redrawn fault-free from the truth with the same seed (the
-/// twin has no fault; the clairvoyant twin has no faulty row left).
+/// twin has no fault; the clairvoyant twin has no faulty row left), its
+/// time tags used or ignored like the faulted task's (`time_tags`).
 pub(super) fn dataset_twin_task<'a>(
     what: &str,
     path: &Path,
@@ -91,6 +98,7 @@ pub(super) fn dataset_twin_task<'a>(
     faulted: &Task<'_>,
     seed: u64,
     variants: Vec<Candidate>,
+    time_tags: TimeTags,
 ) -> Result<Task<'a>, Error> {
     let bad = |why: String| Error::Invalid(format!("--{what} {}: {why}", path.display()));
     if ds.truth.is_none() {
@@ -128,7 +136,7 @@ pub(super) fn dataset_twin_task<'a>(
             i % g.uavs
         )));
     }
-    let prep = Prepared::new(ds, None).map_err(|e| bad(e.to_string()))?;
+    let prep = Prepared::with_time_tags(ds, None, time_tags).map_err(|e| bad(e.to_string()))?;
     let start = Start::from_dataset(ds, &prep).map_err(|e| bad(e.to_string()))?;
     if start.epoch > first {
         return Err(bad(format!(
@@ -178,10 +186,18 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
             a.dataset.display()
         );
     }
-    let prep = Prepared::new(&ds, None)?;
+    let time_tags = if a.ignore_time_tags {
+        TimeTags::Ignore
+    } else {
+        TimeTags::Use
+    };
+    let prep = Prepared::with_time_tags(&ds, None, time_tags)?;
     let start = Start::from_dataset(&ds, &prep)?;
     make_dir(&a.out)?;
     println!("dgcc: {}: {}", ds.meta.name, start.describe());
+    if a.ignore_time_tags {
+        println!("dgcc: time tags ignored (--ignore-time-tags): every range taken at its epoch");
+    }
     let variants = variants_of(&algos, params);
     let est_path = a.out.join("estimates.csv");
     let file = fs::File::create(&est_path).map_err(|e| Error::io(&est_path, e))?;
@@ -233,6 +249,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
                 &task,
                 a.seed,
                 dekf.clone(),
+                time_tags,
             )?);
         }
     }

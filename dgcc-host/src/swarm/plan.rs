@@ -68,22 +68,8 @@ impl Plan {
         (self.first..self.prep.epochs.len())
             .map(|e| {
                 (
-                    self.prep
-                        .uu(e, uav)
-                        .iter()
-                        .map(|u| UuRange {
-                            peer: u.peer,
-                            range_m: T::lit(u.range_m),
-                        })
-                        .collect(),
-                    self.prep
-                        .ub(e, uav)
-                        .iter()
-                        .map(|b| UbRange {
-                            station: b.station,
-                            range_m: T::lit(b.range_m),
-                        })
-                        .collect(),
+                    self.prep.uu(e, uav).iter().map(UuRange::cast).collect(),
+                    self.prep.ub(e, uav).iter().map(UbRange::cast).collect(),
                 )
             })
             .collect()
