@@ -335,17 +335,50 @@ pub(crate) fn position<T: Real, const N: usize>(x: &SVector<T, N>, u: usize) -> 
     [x[3 * u], x[3 * u + 1], x[3 * u + 2]]
 }
 
-/// UAV `u`'s position `dt` seconds after the epoch, `p + v dt`, from the
-/// state's position and velocity blocks (`x = [p; v]`, spec §1). Exactly
-/// `p` when `dt == 0`: no `v * 0` is added, so a range taken at the epoch
-/// runs the arithmetic of an untagged one bit for bit.
-fn position_at<T: Real, const N: usize>(x: &SVector<T, N>, u: usize, dt: T) -> [T; 3] {
-    let p = position(x, u);
-    if dt == T::zero() {
-        return p;
-    }
+/// Velocity block `u` of a state vector (`x = [p; v]`, spec §1).
+fn velocity<T: Real, const N: usize>(x: &SVector<T, N>, u: usize) -> [T; 3] {
     let v = 3 * u + N / 2;
-    [p[0] + x[v] * dt, p[1] + x[v + 1] * dt, p[2] + x[v + 2] * dt]
+    [x[v], x[v + 1], x[v + 2]]
+}
+
+/// The line-of-sight vector `p_own - p_b` from station position `p_b`,
+/// `dt` seconds after the epoch: `(p_own + v_own dt) - p_b`, formed as
+/// `(p_own - p_b) + v_own dt`. Exactly `p_own - p_b` when `dt == 0`: no
+/// `v * 0` is added (nor the velocity read), so a range taken at the epoch
+/// runs the arithmetic of an untagged one bit for bit.
+#[inline(always)]
+fn to_station<T: Real, const N: usize>(
+    p_own: [T; 3],
+    p_b: [T; 3],
+    x: &SVector<T, N>,
+    own: usize,
+    dt: T,
+) -> [T; 3] {
+    let d = sub3(p_own, p_b);
+    if dt == T::zero() {
+        return d;
+    }
+    let v = velocity(x, own);
+    [d[0] + v[0] * dt, d[1] + v[1] * dt, d[2] + v[2] * dt]
+}
+
+/// The vector `p_own - p_j` to peer `j`, both `dt` seconds after the epoch:
+/// `(p_own - p_j) + (v_own - v_j) dt`; exactly `p_own - p_j` when `dt == 0`
+/// (see [`to_station`]).
+#[inline(always)]
+fn to_peer<T: Real, const N: usize>(
+    p_own: [T; 3],
+    x: &SVector<T, N>,
+    own: usize,
+    j: usize,
+    dt: T,
+) -> [T; 3] {
+    let d = sub3(p_own, position(x, j));
+    if dt == T::zero() {
+        return d;
+    }
+    let w = sub3(velocity(x, own), velocity(x, j));
+    [d[0] + w[0] * dt, d[1] + w[1] * dt, d[2] + w[2] * dt]
 }
 
 /// Guard thresholds of §3.
@@ -370,7 +403,9 @@ fn check_range<T: Real>(range: T, guards: &Guards<T>) -> Result<(), DropReason> 
 }
 
 fn check_time<T: Real>(dt: T, guards: &Guards<T>) -> Result<(), DropReason> {
-    if dt.finite() && dt.abs() <= guards.max_time_offset {
+    // `max_time_offset` is finite (`Params::validate`), so this one
+    // comparison also refuses NaN (compares false) and infinities.
+    if dt.abs() <= guards.max_time_offset {
         Ok(())
     } else {
         Err(DropReason::TimeOffset)
@@ -419,8 +454,11 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
     let p_own = position(x, own);
 
     // U-U: validate in input order (first of duplicates wins), emit by ascending peer.
+    // Per used peer: range, line of sight p_own - p_j at the range's time
+    // and its length (computed once, emitted below).
     let mut uu_range = [T::zero(); L];
-    let mut uu_dt = [T::zero(); L];
+    let mut uu_los = [[T::zero(); 3]; L];
+    let mut uu_rho0 = [T::zero(); L];
     for o in uu {
         let Some(status) = rep.peers.get_mut(o.peer) else {
             rep.unknown_ids = rep.unknown_ids.saturating_add(1);
@@ -438,21 +476,20 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
             check_range(o.range_m, guards)
                 .and_then(|()| check_time(o.dt_s, guards))
                 .and_then(|()| {
-                    let rho0 = norm3(sub3(
-                        position_at(x, own, o.dt_s),
-                        position_at(x, o.peer, o.dt_s),
-                    ));
+                    let d = to_peer(p_own, x, own, o.peer, o.dt_s);
+                    let rho0 = norm3(d);
                     if rho0.finite() && rho0 >= guards.min_predicted {
-                        Ok(())
+                        Ok((d, rho0))
                     } else {
                         Err(DropReason::TooClose)
                     }
                 })
         };
         match verdict {
-            Ok(()) => {
+            Ok((d, rho0)) => {
                 uu_range[o.peer] = o.range_m;
-                uu_dt[o.peer] = o.dt_s;
+                uu_los[o.peer] = d;
+                uu_rho0[o.peer] = rho0;
                 *status = LinkStatus::Used;
             }
             Err(r) => *status = LinkStatus::Dropped(r),
@@ -460,10 +497,9 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
     }
     for j in 0..L {
         if rep.peers[j] == LinkStatus::Used {
-            let d = sub3(position_at(x, own, uu_dt[j]), position_at(x, j, uu_dt[j]));
-            let rho0 = norm3(d);
+            let rho0 = uu_rho0[j];
             rows.push(
-                scale3(d, T::one() / rho0),
+                scale3(uu_los[j], T::one() / rho0),
                 j as u8,
                 uu_range[j] - rho0,
                 j as u8,
@@ -473,9 +509,11 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
     rows.m_uu = rows.m;
 
     // U-B: validate, choose the reference, emit single differences.
+    // Per used station: range, line of sight p_own - p_b at the range's
+    // time and its length.
     let mut ub_range = [T::zero(); B];
+    let mut ub_los = [[T::zero(); 3]; B];
     let mut rho0 = [T::zero(); B];
-    let mut ub_dt = [T::zero(); B];
     let mut visible = 0usize;
     for o in ub {
         let Some(p_b) = site.position(o.station) else {
@@ -493,18 +531,19 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
         let verdict = check_range(o.range_m, guards)
             .and_then(|()| check_time(o.dt_s, guards))
             .and_then(|()| {
-                let r0 = norm3(sub3(position_at(x, own, o.dt_s), p_b));
+                let d = to_station(p_own, p_b, x, own, o.dt_s);
+                let r0 = norm3(d);
                 if r0.finite() && r0 >= guards.min_predicted {
-                    Ok(r0)
+                    Ok((d, r0))
                 } else {
                     Err(DropReason::TooClose)
                 }
             });
         match verdict {
-            Ok(r0) => {
+            Ok((d, r0)) => {
                 ub_range[o.station] = o.range_m;
+                ub_los[o.station] = d;
                 rho0[o.station] = r0;
-                ub_dt[o.station] = o.dt_s;
                 *status = LinkStatus::Used;
                 visible += 1;
             }
@@ -543,19 +582,12 @@ pub(crate) fn build<T: Real, const L: usize, const N: usize, const B: usize, con
             }
             best.map_or(designated, |(b, _)| b)
         };
-        let p_ref = site.position(reference).unwrap_or(p_own);
-        let u_ref = scale3(
-            sub3(position_at(x, own, ub_dt[reference]), p_ref),
-            T::one() / rho0[reference],
-        );
+        let u_ref = scale3(ub_los[reference], T::one() / rho0[reference]);
         for b in 0..B {
             if b == reference || rep.stations[b] != LinkStatus::Used {
                 continue;
             }
-            let Some(p_b) = site.position(b) else {
-                continue;
-            };
-            let u_b = scale3(sub3(position_at(x, own, ub_dt[b]), p_b), T::one() / rho0[b]);
+            let u_b = scale3(ub_los[b], T::one() / rho0[b]);
             let z = (ub_range[reference] - ub_range[b]) - (rho0[reference] - rho0[b]);
             rows.push(sub3(u_ref, u_b), NO_PEER, z, b as u8);
         }
