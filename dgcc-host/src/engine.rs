@@ -551,4 +551,108 @@ mod tests {
         ));
         assert!(Prepared::new(&ds, None).is_ok());
     }
+
+    fn untag(ds: &mut Dataset) {
+        ds.ub.iter_mut().for_each(|r| r.t_meas_s = None);
+        ds.uu.iter_mut().for_each(|r| r.t_meas_s = None);
+    }
+
+    /// A row's `t_meas_s` becomes `dt_s = t_meas_s - t_s`; a row without
+    /// one has `dt_s` exactly 0; [`TimeTags::Ignore`] zeroes them all and
+    /// keeps the ranges.
+    #[test]
+    fn time_tags_become_offsets_from_the_epoch() {
+        let mut ds = simulate(Scenario::Exp1, 3, 0, 5).unwrap();
+        untag(&mut ds);
+        let ib = ds.ub.iter().position(|r| r.epoch == 2).unwrap();
+        let iu = ds.uu.iter().position(|r| r.epoch == 2).unwrap();
+        ds.ub[ib].t_meas_s = Some(ds.ub[ib].t_s + 0.025);
+        ds.uu[iu].t_meas_s = Some(ds.uu[iu].t_s - 0.04);
+        let prep = Prepared::new(&ds, None).unwrap();
+        assert_eq!(prep.time_tags, TimeTags::Use);
+        let e = prep.epochs.iter().position(|p| p.epoch == 2).unwrap();
+        let (b, u) = (&ds.ub[ib], &ds.uu[iu]);
+        let st = station_index(&prep.station_ids, b.station).unwrap();
+        let got_b = prep.ub(e, b.uav).iter().find(|o| o.station == st).unwrap();
+        assert_eq!(got_b.dt_s, b.t_meas() - b.t_s);
+        assert!((got_b.dt_s - 0.025).abs() < 1e-15, "{}", got_b.dt_s);
+        let got_u = prep.uu(e, u.uav).iter().find(|o| o.peer == u.peer).unwrap();
+        assert!((got_u.dt_s + 0.04).abs() < 1e-15, "{}", got_u.dt_s);
+        let ignored = Prepared::with_time_tags(&ds, None, TimeTags::Ignore).unwrap();
+        assert_eq!(ignored.time_tags, TimeTags::Ignore);
+        let mut tagged = 0;
+        for e in 0..prep.epochs.len() {
+            for uav in 0..3 {
+                let (a, z) = (prep.ub(e, uav), ignored.ub(e, uav));
+                assert_eq!(a.len(), z.len());
+                for (a, z) in a.iter().zip(z) {
+                    assert_eq!((a.station, a.range_m), (z.station, z.range_m));
+                    assert_eq!(z.dt_s.to_bits(), 0);
+                    tagged += usize::from(a.dt_s.to_bits() != 0);
+                }
+                let (a, z) = (prep.uu(e, uav), ignored.uu(e, uav));
+                assert_eq!(a.len(), z.len());
+                for (a, z) in a.iter().zip(z) {
+                    assert_eq!((a.peer, a.range_m), (z.peer, z.range_m));
+                    assert_eq!(z.dt_s.to_bits(), 0);
+                    tagged += usize::from(a.dt_s.to_bits() != 0);
+                }
+            }
+        }
+        assert_eq!(tagged, 2);
+    }
+
+    /// Ranges taken at the epoch but tagged 50 ms late: with the tags the
+    /// filter places each UAV where it was 50 ms before the ranges, i.e.
+    /// `v * 0.05` (4.5 m at 90 m/s) behind the untagged estimate; ignoring
+    /// the tags gives the untagged run bit for bit.
+    #[test]
+    fn ignoring_the_tags_runs_the_untagged_dataset() {
+        let mut ds = simulate(Scenario::Exp1, 5, 0, 60).unwrap();
+        untag(&mut ds);
+        let estimates = |prep: &Prepared| {
+            let start = Start::from_dataset(&ds, prep).unwrap();
+            let mut out = Vec::new();
+            run(
+                prep,
+                Algorithm::DgccAkf,
+                &Params::default(),
+                &start,
+                &mut |o| out.push(o.estimate),
+            )
+            .unwrap();
+            out
+        };
+        let untagged = estimates(&Prepared::new(&ds, None).unwrap());
+        let mut late = ds.clone();
+        late.ub
+            .iter_mut()
+            .for_each(|r| r.t_meas_s = Some(r.t_s + 0.05));
+        late.uu
+            .iter_mut()
+            .for_each(|r| r.t_meas_s = Some(r.t_s + 0.05));
+        let ignored = {
+            let prep = Prepared::with_time_tags(&late, None, TimeTags::Ignore).unwrap();
+            estimates(&prep)
+        };
+        assert_eq!(ignored, untagged);
+        let used = estimates(&Prepared::new(&late, None).unwrap());
+        // Over the last 30 epochs, the along-track offset of the tagged
+        // estimate behind the untagged one, against |v| * 0.05 s (measured
+        // 4.78 m against 4.55 m: the filter's velocity absorbs part of it).
+        let (mut along, mut want, mut n) = (0.0, 0.0, 0.0);
+        for (a, b) in untagged.iter().zip(&used).skip(30 * 3) {
+            let v = a.state.vel;
+            let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            along += (0..3)
+                .map(|k| (a.state.pos[k] - b.state.pos[k]) * v[k] / speed)
+                .sum::<f64>();
+            want += speed * 0.05;
+            n += 1.0;
+        }
+        let (along, want) = (along / n, want / n);
+        println!("along-track offset {along:.3} m, |v| * 0.05 s = {want:.3} m");
+        assert!((want - 4.5).abs() < 0.5, "{want}");
+        assert!((along - want).abs() < 0.1 * want, "{along} vs {want}");
+    }
 }

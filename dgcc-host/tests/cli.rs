@@ -132,6 +132,32 @@ fn run_on_the_tiny_fixture_end_to_end() {
     let _ = fs::remove_dir_all(&out_dir);
 }
 
+/// `--ignore-time-tags` sets every range's offset to 0: on a dataset
+/// without `t_meas_s` columns (the tiny fixture) the estimates are the same
+/// bytes as without the flag, and the run says the tags were ignored.
+#[test]
+fn ignore_time_tags_on_an_untagged_dataset_changes_nothing() {
+    let (with, without) = (tmp("tags-used"), tmp("tags-ignored"));
+    let data = tiny();
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["run", data.to_str().unwrap(), "--algo", "dgcc-akf,s-ekf"];
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        let o = dgcc(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let said = run(&with, &[]);
+    assert!(!said.contains("time tags ignored"), "{said}");
+    let said = run(&without, &["--ignore-time-tags"]);
+    assert!(said.contains("time tags ignored"), "{said}");
+    let read = |d: &Path| fs::read(d.join("estimates.csv")).unwrap();
+    assert!(!read(&with).is_empty());
+    assert_eq!(read(&with), read(&without));
+    let _ = fs::remove_dir_all(&with);
+    let _ = fs::remove_dir_all(&without);
+}
+
 #[test]
 fn bad_input_is_one_line_and_a_failure() {
     let out_dir = tmp("bad");
