@@ -35,7 +35,7 @@ use crate::Error;
 use crate::consistency::{self, ConsistencyRow};
 use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::dataset::{Meta, Period, PeriodName};
-use crate::engine::{Prepared, Start};
+use crate::engine::{Prepared, Start, TimeTags};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
     self, Candidate, Grid, McOptions, SummaryRow, Task, cells, eval_periods, scenario_task,
@@ -146,6 +146,9 @@ pub struct ParamArgs {
     /// Height aid: random walk of the sensor's offset, m per sqrt(s).
     #[arg(long, default_value_t = Params::<f64>::default().height.bias_rw)]
     pub height_bias_rw: f64,
+    /// Ranges taken more than this from their epoch (|t_meas_s - t_s|) are dropped, s.
+    #[arg(long, default_value_t = Params::<f64>::default().max_time_offset_s)]
+    pub max_time_offset_s: f64,
 }
 
 impl ParamArgs {
@@ -172,6 +175,7 @@ impl ParamArgs {
             mcc_tolerance: self.mcc_tolerance,
             max_range_m: self.max_range_m,
             min_predicted_range_m: self.min_predicted_range_m,
+            max_time_offset_s: self.max_time_offset_s,
             robust: Default::default(),
             height: dgcc_core::HeightParams {
                 bias_std0_m: self.height_bias_std0,
