@@ -100,16 +100,7 @@ fn ranges(k: usize) -> [f64; 2] {
 }
 
 fn ub(r: [f64; 2]) -> [UbRange<f64>; 2] {
-    [
-        UbRange {
-            station: 0,
-            range_m: r[0],
-        },
-        UbRange {
-            station: 1,
-            range_m: r[1],
-        },
-    ]
+    [UbRange::new(0, r[0]), UbRange::new(1, r[1])]
 }
 
 fn assert_matches(n: &Node<f64, 1, 6, 2, 1>, d: &Dense, tol: f64, what: &str) {
