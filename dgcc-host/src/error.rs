@@ -8,6 +8,7 @@ use crate::dataset::InitError;
 use crate::engine::EngineError;
 use crate::faultcost::FaultCostError;
 use crate::fixtures::FixtureError;
+use crate::import::ImportError;
 use crate::sim::SimError;
 use crate::sim::visibility::VisibilityError;
 use crate::stats::StatsError;
@@ -39,6 +40,9 @@ pub enum Error {
     /// The committed fixtures.
     #[error(transparent)]
     Fixture(#[from] FixtureError),
+    /// Importing a range log (`dgcc import`).
+    #[error(transparent)]
+    Import(#[from] ImportError),
     /// A statistic.
     #[error(transparent)]
     Stats(#[from] StatsError),

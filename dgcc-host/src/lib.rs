@@ -12,6 +12,7 @@ pub mod engine;
 pub mod error;
 pub mod faultcost;
 pub mod fixtures;
+pub mod import;
 pub mod montecarlo;
 pub mod plots;
 pub mod report;

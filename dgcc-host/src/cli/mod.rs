@@ -1,4 +1,4 @@
-//! The `dgcc` command: `simulate`, `run`, `reproduce` and `sweep`, one
+//! The `dgcc` command: `simulate`, `run`, `reproduce`, `sweep` and `import`, one
 //! module each with its arguments (`swarm` and `fixtures` live in
 //! [`crate::swarm`] and [`crate::fixtures`]); here the command line, the
 //! shared parameter flags and the helpers every command uses.
@@ -6,6 +6,7 @@
 //! Every failure is a one-line message (`dgcc: error: ...`, printed by the
 //! binary) and a non-zero exit; nothing here panics on input.
 
+mod import;
 mod reproduce;
 mod run;
 mod simulate;
@@ -13,11 +14,13 @@ mod sweep;
 #[cfg(test)]
 mod tests;
 
+pub use import::ImportArgs;
 pub use reproduce::{FAULT_FAMILIES, ReproduceArgs};
 pub use run::RunArgs;
 pub use simulate::SimulateArgs;
 pub use sweep::{SIGMA_QP_VALUES, SWEEP_PARAMS, SWEEP_VALUES, SweepArgs, sweep_variants};
 
+use import::cmd_import;
 use reproduce::cmd_reproduce;
 use run::cmd_run;
 use simulate::cmd_simulate;
@@ -75,6 +78,9 @@ pub enum Command {
     Swarm(crate::swarm::SwarmArgs),
     /// Regenerate (or --check) the committed fixtures bit for bit.
     Fixtures(crate::fixtures::FixturesArgs),
+    /// A recorded, asynchronous range log (tag ids, one range per line) to
+    /// a dataset: one row per epoch and link (docs/import.md).
+    Import(ImportArgs),
 }
 
 /// Every filter parameter of spec §8 (and §7's VBAKF / MCC tunings); the
@@ -182,6 +188,7 @@ pub fn execute(cli: Cli) -> Result<(), Error> {
         Command::Sweep(a) => cmd_sweep(&a),
         Command::Swarm(a) => Ok(crate::swarm::run_cli(&a)?),
         Command::Fixtures(a) => Ok(crate::fixtures::run_cli(&a)?),
+        Command::Import(a) => cmd_import(&a),
     }
 }
 
