@@ -230,7 +230,7 @@ impl ImportReport {
     fn unknown_id_list(&self) -> String {
         self.unknown_ids
             .iter()
-            .map(|(id, n)| format!("{id} ({n} lines)"))
+            .map(|(id, n)| format!("{id} ({n} line{})", if *n == 1 { "" } else { "s" }))
             .collect::<Vec<_>>()
             .join(", ")
     }

@@ -438,7 +438,7 @@ fn drops_are_counted_by_reason() {
         "{md}"
     );
     assert!(
-        md.contains("Unknown ids: 998 (1 lines), 999 (2 lines)."),
+        md.contains("Unknown ids: 998 (1 line), 999 (2 lines)."),
         "{md}"
     );
     let summary = r.summary();
