@@ -220,8 +220,10 @@ fn epoch_grid(
     };
     if last_epoch >= i64::from(MAX_EPOCHS) {
         let message = format!(
-            "the epochs from t_s {start_s} to {end_s} at {} Hz would be more than {MAX_EPOCHS}: a stray time?",
-            o.rate_hz
+            "the epochs from t_s {start_s} to {end_s} at {} Hz would be more than {MAX_EPOCHS} \
+             (the log's times run from {} at line {} to {} at line {}): a stray time? \
+             --start-s and --end-s cut the log",
+            o.rate_hz, first.t, first.line, last.t, last.line
         );
         return Err(match o.end_s {
             Some(_) => option_error("end-s", message),

@@ -916,6 +916,28 @@ fn geodetic_site_is_converted_about_its_reference() {
     assert!(want[0] < -7000.0 && want[1] < -5000.0, "{want:?}");
 }
 
+#[test]
+fn geodetic_site_import_keeps_the_origin_and_the_enu_ranges() {
+    let geo = "station,lat_deg,lon_deg,h_m,reference\n\
+        0,47.0,8.0,500,1\n\
+        1,47.05,8.1,520,0\n\
+        3,46.95,7.9,480,0\n";
+    let ids = "[[uav]]\nuav = 0\ntags = [11]\n[[station]]\nstation = 3\nlog_id = 7\n";
+    let log = "t_s,from,to,range_m\n5000,11,7,9000.5\n";
+    let mut src = sources(log, ids, geo);
+    src.site.name = "site_geodetic.csv";
+    let imp = import(&src, &opts(10.0)).unwrap();
+    let ds = &imp.dataset;
+    assert_eq!(ds.site, parse_site("site_geodetic.csv", geo).unwrap());
+    assert_eq!(ds.site.geodetic_origin, Some([47.0, 8.0, 500.0]));
+    assert!(
+        ds.meta.frame.contains("reference station 0"),
+        "{}",
+        ds.meta.frame
+    );
+    assert_eq!((ds.ub[0].station, ds.ub[0].range_m), (3, 9000.5));
+}
+
 // ---------------------------------------------------------------- bad input
 
 /// The error of importing with one input replaced.
@@ -1019,7 +1041,7 @@ fn bad_range_logs_are_located_errors() {
     assert_located(
         &import_err(&log, IDS, &site, &o),
         "log.csv:4: ",
-        "a stray time?",
+        "(the log's times run from 5000 at line 2 to 5000000 at line 4): a stray time?",
     );
     // Nothing usable.
     let log = "t_s,from,to,range_m\n5000,11,999,1\n5000,11,100,-1\n";
