@@ -142,7 +142,7 @@ impl IdMap {
             if let Some(&first_line) = first_use.get(&id) {
                 return Err(ImportError::Duplicate {
                     loc: at(v.span(), key).into(),
-                    what: format!("log id {id} (each log id stands for one tag or one station)"),
+                    what: format!("log id {id}"),
                     first_line,
                 });
             }

@@ -261,9 +261,10 @@ impl ImportReport {
         }
         let _ = writeln!(
             s,
-            "\nEpochs 0..{} at {} Hz from t_s = {} s (epoch k at t_s + k / {}); each epoch's window is \
+            "\n{} epochs (0 to {}) at {} Hz from t_s = {} s (epoch k at t_s + k / {}); each epoch's window is \
              +-{} ms about its time. Same-time tolerance: {} ms. U-U rows held by: {}.\n",
             e.count,
+            e.count - 1,
             e.rate_hz,
             e.start_s,
             e.rate_hz,
