@@ -133,7 +133,9 @@ fn height(runs: u32, out: &mut String) -> Result<(), dgcc_host::Error> {
         let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
         for (v, cand) in task.variants.iter().enumerate() {
             for (p, def) in task.periods.iter().enumerate() {
-                if def.name.as_str().starts_with("turn") || def.name.as_str().starts_with("straight") {
+                if def.name.as_str().starts_with("turn")
+                    || def.name.as_str().starts_with("straight")
+                {
                     continue;
                 }
                 let (a, b) = (e_off[v][p], e_on[v][p]);
