@@ -5,7 +5,8 @@
 
 use dgcc_core::Message;
 use dgcc_core::wire::{
-    self, Auth, EncodeError, Key, Receiver, Signer, WireDrops, WireError, WireScalar,
+    self, Auth, EncodeError, Key, KeyError, KeyStore, KeyTable, KeyedReceiver, Receiver, Signer,
+    WireDrops, WireError, WireScalar,
 };
 use hmac::{Hmac, Mac};
 use nalgebra::{SMatrix, SVector};
@@ -51,6 +52,19 @@ fn signed<T: WireScalar, const N: usize>(
 ) -> Vec<u8> {
     let mut buf = vec![0u8; wire::max_frame_len(T::BYTES, N, Auth::HmacSha256)];
     let n = wire::encode_signed(m, &Key::new(key), counter, &mut buf).unwrap();
+    buf.truncate(n);
+    buf
+}
+
+/// A signed frame under key id `id`.
+fn signed_as<T: WireScalar, const N: usize>(
+    m: &Message<T, N>,
+    key: &[u8; 32],
+    id: u8,
+    counter: u64,
+) -> Vec<u8> {
+    let mut buf = vec![0u8; wire::max_frame_len(T::BYTES, N, Auth::HmacSha256)];
+    let n = wire::encode_signed_with_id(m, &Key::new(key), id, counter, &mut buf).unwrap();
     buf.truncate(n);
     buf
 }
@@ -181,9 +195,9 @@ fn sizes_for_three_uavs() {
     assert_eq!(wire::scalars(18), 190);
     let cases = [
         ("f32", 4, Auth::None, 768, 772, 777),
-        ("f32", 4, Auth::HmacSha256, 792, 796, 801),
+        ("f32", 4, Auth::HmacSha256, 793, 797, 802),
         ("f64", 8, Auth::None, 1528, 1532, 1540),
-        ("f64", 8, Auth::HmacSha256, 1552, 1556, 1564),
+        ("f64", 8, Auth::HmacSha256, 1553, 1557, 1565),
     ];
     for (name, s, auth, min, max, frame) in cases {
         assert_eq!(wire::content_len(s, 18, auth, 0), min);
@@ -213,7 +227,7 @@ fn actual_frames_fit_the_bounds() {
             let sig = signed(&m, &KEY, 1);
             let c = wire::content_len(T::BYTES, 18, Auth::None, epoch);
             assert_eq!(cobs_decode(&plain).len(), c);
-            assert_eq!(cobs_decode(&sig).len(), c + 24);
+            assert_eq!(cobs_decode(&sig).len(), c + 25);
             assert_eq!(wire::varint_len(epoch), v);
             // The test-side COBS encoder gives the same bytes.
             assert_eq!(close(&open(&plain)), plain);
@@ -365,10 +379,14 @@ fn postcard_and_standards_compatible() {
     assert_eq!(u32::from_le_bytes(crc), crc32(&content));
 
     // The tag is standard HMAC-SHA256 (RFC 2104 keyed with the 32 bytes),
-    // truncated to its first 16 bytes, over header .. counter.
-    let s = signed(&m, &KEY, 0x0102_0304_0506_0708);
+    // truncated to its first 16 bytes, over header .. counter. A signed
+    // frame is version 1 (0xD5): the key id follows the header, then the
+    // payload of the unsigned frame, byte for byte.
+    let s = signed_as(&m, &KEY, 9, 0x0102_0304_0506_0708);
     let c = open(&s);
-    assert_eq!(c[0], 0xD1);
+    assert_eq!((c[0], c[1], c[2]), (0xD5, 6, 9));
+    let plain = open(&frame(&m));
+    assert_eq!(&c[3..c.len() - 24], &plain[2..]);
     let (body, tag) = c.split_at(c.len() - 16);
     assert_eq!(
         &body[body.len() - 8..],
@@ -377,8 +395,9 @@ fn postcard_and_standards_compatible() {
     let mut mac = Hmac::<Sha256>::new_from_slice(&KEY).unwrap();
     mac.update(body);
     assert_eq!(tag, &mac.finalize().into_bytes()[..16]);
-    // f64 format byte.
+    // f64 format bytes.
     assert_eq!(open(&frame(&message::<f64, 6>(0, 0, 1)))[0], 0xD2);
+    assert_eq!(open(&signed(&message::<f64, 6>(0, 0, 1), &KEY, 1))[0], 0xD7);
 }
 
 #[test]
@@ -440,7 +459,7 @@ fn through_the_filter() {
 // ------------------------------------------------------ every rejection
 
 fn one<T: WireScalar, const N: usize, const L: usize>(
-    rx: &mut Receiver<L>,
+    rx: &mut Receiver<L, impl KeyStore>,
     f: &[u8],
 ) -> Result<(), WireError> {
     rx.receive::<T, N>(f).map(|_| ())
@@ -556,8 +575,9 @@ fn wrong_format() {
         one::<f32, 18, 3>(&mut rx, &frame(&message::<f64, 18>(0, 1, 3))),
         Err(WireError::WrongFormat)
     );
-    // Another magic or version, with a valid CRC.
-    for fmt in [0x00, 0xC0, 0xD4, 0xE0, 0xFF] {
+    // Another magic or version, with a valid CRC (0xD4: version 1 is
+    // signed only).
+    for fmt in [0x00, 0xC0, 0xD4, 0xD8, 0xE0, 0xFF] {
         let mut c = open(&frame(&m));
         c[0] = fmt;
         assert_eq!(
@@ -571,8 +591,19 @@ fn wrong_format() {
         one::<f32, 18, 3>(&mut rx, &signed(&m, &KEY, 1)),
         Err(WireError::WrongFormat)
     );
-    assert_eq!(rx.drops().wrong_format, 8);
-    assert_eq!(rx.drops().total(), 8);
+    assert_eq!(rx.drops().wrong_format, 9);
+    assert_eq!(rx.drops().total(), 9);
+    // A version-0 signed frame (0xD1: no key id) is no longer a format,
+    // even correctly tagged, at a signing receiver too.
+    let mut srx = Receiver::<3>::with_key(Key::new(&KEY));
+    let c = open(&signed(&m, &KEY, 1));
+    let mut v0 = vec![0xD1, c[1]];
+    v0.extend_from_slice(&c[3..c.len() - 16]);
+    assert_eq!(
+        one::<f32, 18, 3>(&mut srx, &retag(&v0, &KEY)),
+        Err(WireError::WrongFormat)
+    );
+    assert_eq!(srx.drops().wrong_format, 1);
 }
 
 #[test]
@@ -650,10 +681,11 @@ fn bad_tag() {
         one::<f32, 18, 3>(&mut rx, &frame(&m)),
         Err(WireError::BadTag)
     );
-    // Each bit of the tag flipped, and a payload bit flipped, with the CRC fixed.
+    // Each bit of the tag flipped, and a payload bit flipped, with the CRC
+    // fixed (byte 2 is the key id, 3 the sender: see below).
     let c = open(&signed(&m, &KEY, 1));
     let mut n = 2;
-    for i in (c.len() - 16..c.len()).chain([2, 3, 40, c.len() - 20]) {
+    for i in (c.len() - 16..c.len()).chain([4, 40, c.len() - 20]) {
         for bit in [0, 3, 7] {
             let mut d = c.clone();
             d[i] ^= 1 << bit;
@@ -682,8 +714,15 @@ fn bad_tag() {
     // Re-tagging with the right key is what a key holder can do.
     body[k - 8..].copy_from_slice(&2u64.to_le_bytes());
     let mut later = body.clone();
-    later[3] = 11; // epoch 11
+    later[4] = 11; // epoch 11
     assert!(one::<f32, 18, 3>(&mut rx, &retag(&later, &KEY)).is_ok());
+    // Another sender claimed (byte 3, CRC fixed): the tag covers it.
+    let mut d = c.clone();
+    d[3] = 2;
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &close(&d)),
+        Err(WireError::BadTag)
+    );
 }
 
 #[test]
@@ -934,6 +973,7 @@ fn every_reason_counted_once() {
             Some(WireError::WrongDimension),
         ),
         (signed(&good, &other, 13), Some(WireError::BadTag)),
+        (signed_as(&good, &KEY, 1, 13), Some(WireError::UnknownKeyId)),
         (
             signed(&message::<f32, 18>(3, 5, 1), &KEY, 14),
             Some(WireError::UnknownSender),
@@ -963,6 +1003,8 @@ fn every_reason_counted_once() {
         wrong_dimension: 1,
         bad_tag: 1,
         unknown_sender: 1,
+        unknown_key_id: 1,
+        retired_key: 0, // a swarm key retires nothing (see the table test)
         replayed: 1,
         non_finite: 1,
         not_positive_definite: 1,
@@ -970,7 +1012,7 @@ fn every_reason_counted_once() {
         duplicate: 1,
     };
     assert_eq!(*d, expect);
-    assert_eq!(d.total(), 11);
+    assert_eq!(d.total(), 12);
     for (_, want) in &plan {
         if let Some(e) = want {
             assert_eq!(d.get(*e), 1, "{e}");
@@ -988,7 +1030,459 @@ fn key_and_receiver_debug_leak_nothing() {
     assert!(!s.contains("3a") && !s.contains("58"), "{s}");
 }
 
+// ------------------------------------------- per-sender keys and rotation
+
+/// Member `s`'s key number `id` (distinct for every pair).
+fn member_key(s: u8, id: u8) -> [u8; 32] {
+    let mut k = KEY;
+    k[0] = s;
+    k[1] = id;
+    k
+}
+
+/// A table holding key 0 of senders `0..3`.
+fn table_rx() -> KeyedReceiver<3, 2> {
+    let mut t = KeyTable::new();
+    for s in 0..3 {
+        t.install(s, 0, Key::new(&member_key(s, 0))).unwrap();
+    }
+    Receiver::with_keys(t)
+}
+
+#[test]
+fn a_member_cannot_sign_for_another() {
+    let mut rx = table_rx();
+    // Member 2 sends a message claiming to be member 1, signed with its own
+    // key (id 0, and its key under an id it does not have), with a huge
+    // counter that would lock member 1 out if it were taken.
+    let forged = message::<f32, 18>(1, 5, 3);
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &signed_as(&forged, &member_key(2, 0), 0, u64::MAX)),
+        Err(WireError::BadTag)
+    );
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &signed_as(&forged, &member_key(2, 0), 1, 7)),
+        Err(WireError::UnknownKeyId)
+    );
+    // ... or with the old swarm key, which every member held.
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &signed(&forged, &KEY, 8)),
+        Err(WireError::BadTag)
+    );
+    assert_eq!((rx.drops().bad_tag, rx.drops().unknown_key_id), (2, 1));
+    assert_eq!(rx.drops().total(), 3);
+    // Nothing moved: member 1's own frames (counter 1) and member 2's own
+    // are accepted.
+    assert_eq!(rx.last_counter(1), None);
+    assert_eq!(rx.keys().last_used(1), None);
+    let own1 = message::<f32, 18>(1, 5, 4);
+    assert!(one::<f32, 18, 3>(&mut rx, &signed_as(&own1, &member_key(1, 0), 0, 1)).is_ok());
+    let own2 = message::<f32, 18>(2, 5, 5);
+    assert!(one::<f32, 18, 3>(&mut rx, &signed_as(&own2, &member_key(2, 0), 0, 1)).is_ok());
+    assert_eq!(rx.accepted(), 2);
+    // With one swarm key the same forgery passes as member 1's: that is
+    // what per-sender keys prevent.
+    let mut swarm = Receiver::<3>::with_key(Key::new(&KEY));
+    let got = swarm.receive::<f32, 18>(&signed(&forged, &KEY, 8)).unwrap();
+    assert_eq!(got.sender, 1);
+}
+
+#[test]
+fn retired_keys_are_refused() {
+    let mut rx = table_rx();
+    rx.keys_mut()
+        .install(0, 1, Key::new(&member_key(0, 1)))
+        .unwrap();
+    let m = |epoch| message::<f32, 18>(0, epoch, 9);
+    assert!(one::<f32, 18, 3>(&mut rx, &signed_as(&m(1), &member_key(0, 0), 0, 1)).is_ok());
+    assert_eq!(rx.keys_mut().retire(0, 0), Ok(1));
+    assert_eq!(rx.keys().retired_through(0), Some(0));
+    assert!(!rx.keys().holds(0, 0) && rx.keys().holds(0, 1));
+    // A fresh frame under the retired key: refused, before its tag.
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &signed_as(&m(2), &member_key(0, 0), 0, 2)),
+        Err(WireError::RetiredKey)
+    );
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &signed_as(&m(2), &member_key(2, 0), 0, 2)),
+        Err(WireError::RetiredKey)
+    );
+    assert!(one::<f32, 18, 3>(&mut rx, &signed_as(&m(3), &member_key(0, 1), 1, 3)).is_ok());
+    // A retired id is never installed again, a held one not twice.
+    let k = || Key::new(&member_key(0, 0));
+    assert_eq!(rx.keys_mut().install(0, 0, k()), Err(KeyError::Retired));
+    assert_eq!(rx.keys_mut().install(0, 1, k()), Err(KeyError::IdInUse));
+    // Revoking the sender retires every id: held, not held, future.
+    assert_eq!(rx.keys_mut().revoke(0), Ok(1));
+    assert_eq!(rx.keys().retired_through(0), Some(255));
+    for id in [1, 2, 255] {
+        assert_eq!(
+            one::<f32, 18, 3>(&mut rx, &signed_as(&m(10), &member_key(0, id), id, 10)),
+            Err(WireError::RetiredKey)
+        );
+    }
+    assert_eq!(rx.keys_mut().install(0, 200, k()), Err(KeyError::Retired));
+    assert_eq!(rx.drops().retired_key, 5);
+    assert_eq!(rx.drops().total(), 5);
+    // The others are untouched.
+    assert!(
+        one::<f32, 18, 3>(
+            &mut rx,
+            &signed_as(&message::<f32, 18>(1, 1, 9), &member_key(1, 0), 0, 1)
+        )
+        .is_ok()
+    );
+    assert_eq!(rx.accepted(), 3);
+}
+
+#[test]
+fn the_replay_counter_carries_across_a_rotation() {
+    let mut rx = table_rx();
+    rx.keys_mut()
+        .install(0, 1, Key::new(&member_key(0, 1)))
+        .unwrap();
+    let mut s0 = Signer::new(Key::new(&member_key(0, 0)), 1);
+    let mut buf = [0u8; wire::max_frame_len(4, 18, Auth::HmacSha256)];
+    let mut old = Vec::new();
+    for epoch in 1..=5 {
+        let n = s0
+            .encode(&message::<f32, 18>(0, epoch, 2), &mut buf)
+            .unwrap();
+        old.push(buf[..n].to_vec());
+        assert!(one::<f32, 18, 3>(&mut rx, &buf[..n]).is_ok());
+    }
+    assert_eq!(rx.last_counter(0), Some(5));
+    assert_eq!(rx.keys().last_used(0), Some(0));
+    // Rotation: the signer keeps its counter.
+    assert_eq!(
+        s0.rotate(Key::new(&member_key(0, 0)), 0),
+        Err(KeyError::IdNotNewer)
+    );
+    assert_eq!(s0.rotate(Key::new(&member_key(0, 1)), 1), Ok(()));
+    assert_eq!((s0.key_id(), s0.next_counter()), (1, 6));
+    assert_eq!(
+        s0.rotate(Key::new(&member_key(0, 2)), 1),
+        Err(KeyError::IdNotNewer)
+    );
+    assert_eq!(s0.key_id(), 1);
+    // Old frames replayed, and a used counter under the new key: replays.
+    let m6 = message::<f32, 18>(0, 6, 2);
+    for f in [
+        old[4].clone(),
+        old[2].clone(),
+        signed_as(&m6, &member_key(0, 1), 1, 5),
+        signed_as(&m6, &member_key(0, 1), 1, 1),
+    ] {
+        assert_eq!(one::<f32, 18, 3>(&mut rx, &f), Err(WireError::Replayed));
+    }
+    let n = s0.encode(&m6, &mut buf).unwrap();
+    assert!(one::<f32, 18, 3>(&mut rx, &buf[..n]).is_ok());
+    assert_eq!(rx.last_counter(0), Some(6));
+    assert_eq!(rx.keys().last_used(0), Some(1));
+    // Once the old key is retired its frames are refused as such.
+    rx.keys_mut().retire(0, 0).unwrap();
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &old[4]),
+        Err(WireError::RetiredKey)
+    );
+    assert_eq!(rx.drops().replayed, 4);
+    assert_eq!(rx.drops().retired_key, 1);
+    // A floor after a restart holds for every key of the sender.
+    let mut fresh = table_rx();
+    fresh
+        .keys_mut()
+        .install(0, 1, Key::new(&member_key(0, 1)))
+        .unwrap();
+    fresh.set_counter_floor(0, 6);
+    assert_eq!(
+        one::<f32, 18, 3>(&mut fresh, &old[0]),
+        Err(WireError::Replayed)
+    );
+    assert_eq!(
+        one::<f32, 18, 3>(&mut fresh, &buf[..n]),
+        Err(WireError::Replayed)
+    );
+}
+
+/// Three members rotate one after the other while their frames interleave:
+/// every frame is accepted at every receiver, under the old key or the new;
+/// a receiver that did not get the new keys in time refuses the new-key
+/// frames as unknown key ids until it does.
+#[test]
+fn rotation_mid_stream_loses_nothing() {
+    const EPOCHS: u32 = 60;
+    let mut signers: Vec<Signer> = (0..3)
+        .map(|s| Signer::new(Key::new(&member_key(s, 0)), 1000 * u64::from(s) + 1))
+        .collect();
+    let mut rxs: Vec<KeyedReceiver<3, 2>> = (0..4).map(|_| table_rx()).collect();
+    let mut buf = [0u8; wire::max_frame_len(4, 18, Auth::HmacSha256)];
+    let mut captured_old = None;
+    let mut late_refused = 0;
+    for epoch in 1..=EPOCHS {
+        // Key 1 of every sender reaches receivers 0..3 at epoch 10, the
+        // last receiver (3) only at epoch 30.
+        for (r, rx) in rxs.iter_mut().enumerate() {
+            if epoch == if r == 3 { 30 } else { 10 } {
+                for s in 0..3 {
+                    rx.keys_mut()
+                        .install(s, 1, Key::new(&member_key(s, 1)))
+                        .unwrap();
+                }
+            }
+        }
+        // Sender s switches at epoch 20 + 7 s: 20, 27, 34.
+        for (s, signer) in signers.iter_mut().enumerate() {
+            if epoch == 20 + 7 * s as u32 {
+                signer.rotate(Key::new(&member_key(s as u8, 1)), 1).unwrap();
+            }
+        }
+        // The senders' frames, in an order that changes every epoch.
+        let mut frames = Vec::new();
+        for k in 0..3 {
+            let s = (k + epoch as usize) % 3;
+            let n = signers[s]
+                .encode(
+                    &message::<f32, 18>(s as u8, epoch, u64::from(epoch)),
+                    &mut buf,
+                )
+                .unwrap();
+            frames.push((s, signers[s].key_id(), buf[..n].to_vec()));
+        }
+        if epoch == 19 {
+            captured_old = Some(frames[0].2.clone());
+        }
+        // Every sender whose new key has been seen is retired at epoch 45.
+        for rx in rxs.iter_mut().take(3) {
+            if epoch == 45 {
+                for s in 0..3 {
+                    assert_eq!(rx.keys().last_used(s), Some(1));
+                    assert_eq!(rx.keys_mut().retire(s, 0), Ok(1));
+                }
+            }
+        }
+        for (r, rx) in rxs.iter_mut().enumerate() {
+            for (s, id, f) in &frames {
+                let got = one::<f32, 18, 3>(rx, f);
+                if r == 3 && *id == 1 && epoch < 30 {
+                    assert_eq!(
+                        got,
+                        Err(WireError::UnknownKeyId),
+                        "epoch {epoch} sender {s}"
+                    );
+                    late_refused += 1;
+                } else {
+                    assert_eq!(
+                        got,
+                        Ok(()),
+                        "receiver {r} epoch {epoch} sender {s} key {id}"
+                    );
+                }
+            }
+        }
+    }
+    for rx in &rxs[..3] {
+        assert_eq!(rx.accepted(), 3 * EPOCHS);
+        assert_eq!(rx.drops().total(), 0);
+        for s in 0..3u8 {
+            assert_eq!(rx.keys().retired_through(s), Some(0));
+            assert_eq!(rx.keys().held(s), 1);
+            assert_eq!(
+                rx.last_counter(s),
+                Some(1000 * u64::from(s) + u64::from(EPOCHS))
+            );
+        }
+    }
+    // Frames under key 1 before epoch 30: sender 0's of epochs 20..=29 and
+    // sender 1's of 27..=29 (sender 2 switched at 34).
+    assert_eq!(late_refused, 10 + 3);
+    assert_eq!(rxs[3].drops().unknown_key_id, late_refused);
+    assert_eq!(rxs[3].accepted(), 3 * EPOCHS - late_refused);
+    // A frame of the old key, captured before the rotation, is refused.
+    let old = captured_old.unwrap();
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rxs[0], &old),
+        Err(WireError::RetiredKey)
+    );
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rxs[3], &old),
+        Err(WireError::Replayed)
+    );
+}
+
+#[test]
+fn key_table_errors() {
+    let k = |b: u8| Key::new(&member_key(b, 0));
+    let mut t = KeyTable::<3, 2>::new();
+    assert_eq!(t.install(3, 0, k(3)), Err(KeyError::UnknownSender));
+    assert_eq!(t.install(255, 0, k(3)), Err(KeyError::UnknownSender));
+    assert_eq!(t.retire(3, 0), Err(KeyError::UnknownSender));
+    assert_eq!(t.revoke(200), Err(KeyError::UnknownSender));
+    assert_eq!(t.install(0, 0, k(0)), Ok(()));
+    assert_eq!(t.install(0, 0, k(1)), Err(KeyError::IdInUse));
+    assert_eq!(t.install(0, 5, k(0)), Ok(()));
+    assert_eq!(t.install(0, 6, k(0)), Err(KeyError::TableFull));
+    assert_eq!(t.held(0), 2);
+    assert_eq!((t.held(1), t.held(3)), (0, 0));
+    // Retiring through 3 drops key 0 (and would drop 1..=3), not key 5.
+    assert_eq!(t.retire(0, 3), Ok(1));
+    assert_eq!(t.retired_through(0), Some(3));
+    assert_eq!(t.install(0, 2, k(0)), Err(KeyError::Retired));
+    assert_eq!(t.install(0, 3, k(0)), Err(KeyError::Retired));
+    assert_eq!(t.install(0, 4, k(0)), Ok(())); // above the floor, below 5
+    assert_eq!(t.install(0, 7, k(0)), Err(KeyError::TableFull));
+    // A lower retire changes nothing.
+    assert_eq!(t.retire(0, 1), Ok(0));
+    assert_eq!(t.retired_through(0), Some(3));
+    assert!(t.holds(0, 4) && t.holds(0, 5) && !t.holds(0, 0) && !t.holds(7, 0));
+    assert_eq!((t.retired_through(1), t.retired_through(9)), (None, None));
+    assert_eq!(t.last_used(0), None);
+    // Debug shows the ids only.
+    let d = format!("{t:?}");
+    assert!(d.contains("held_ids: [[4, 5], [], []]"), "{d}");
+    assert!(!d.contains("58"), "{d}");
+    for e in [
+        KeyError::UnknownSender,
+        KeyError::TableFull,
+        KeyError::Retired,
+        KeyError::IdInUse,
+        KeyError::IdNotNewer,
+    ] {
+        assert!(!e.to_string().is_empty());
+    }
+    // A receiver with an empty table: every signed frame is an unknown key
+    // id; an unsigned one a missing tag (no downgrade); a sender outside
+    // the swarm is refused before its tag is even computed.
+    let mut rx = Receiver::with_keys(KeyTable::<3, 2>::new());
+    let m = message::<f32, 18>(1, 1, 1);
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &signed(&m, &KEY, 1)),
+        Err(WireError::UnknownKeyId)
+    );
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &frame(&m)),
+        Err(WireError::BadTag)
+    );
+    let mut c = open(&signed(&message::<f32, 18>(3, 1, 1), &KEY, 1));
+    let k = c.len();
+    c[k - 16..].fill(0);
+    assert_eq!(
+        one::<f32, 18, 3>(&mut rx, &close(&c)),
+        Err(WireError::UnknownSender)
+    );
+    assert_eq!(rx.drops().total(), 3);
+}
+
+#[test]
+fn every_reason_counted_once_with_per_sender_keys() {
+    let mut rx = table_rx();
+    rx.keys_mut()
+        .install(0, 1, Key::new(&member_key(0, 1)))
+        .unwrap();
+    rx.keys_mut().retire(1, 0).unwrap();
+    let k0 = member_key(0, 0);
+    let good = message::<f32, 18>(0, 5, 1);
+    let valid = signed_as(&good, &k0, 0, 10);
+    let mut flipped = valid.clone();
+    let at = data_position(&valid, 300);
+    flipped[at] ^= 0x10;
+    if flipped[at] == 0 {
+        flipped[at] = 0x55;
+    }
+    let mut nan = message::<f32, 18>(0, 6, 1);
+    nan.x[4] = f32::INFINITY;
+    let mut npd = message::<f32, 18>(0, 7, 1);
+    npd.trace_p = -1.0;
+    let plan: Vec<(Vec<u8>, Option<WireError>)> = vec![
+        (vec![1, 1, 0], Some(WireError::BadFraming)),
+        (flipped, Some(WireError::BadCrc)),
+        (
+            signed_as(&message::<f64, 18>(0, 5, 1), &k0, 0, 11),
+            Some(WireError::WrongFormat),
+        ),
+        (
+            signed_as(&message::<f32, 12>(0, 5, 1), &k0, 0, 12),
+            Some(WireError::WrongDimension),
+        ),
+        (
+            signed_as(&good, &member_key(2, 0), 0, 13),
+            Some(WireError::BadTag),
+        ),
+        (
+            signed_as(&message::<f32, 18>(3, 5, 1), &k0, 0, 14),
+            Some(WireError::UnknownSender),
+        ),
+        (signed_as(&good, &k0, 4, 15), Some(WireError::UnknownKeyId)),
+        (
+            signed_as(&message::<f32, 18>(1, 5, 1), &member_key(1, 0), 0, 16),
+            Some(WireError::RetiredKey),
+        ),
+        (valid.clone(), None),
+        (valid, Some(WireError::Replayed)),
+        (signed_as(&nan, &k0, 0, 20), Some(WireError::NonFinite)),
+        (
+            signed_as(&npd, &member_key(0, 1), 1, 21),
+            Some(WireError::NotPositiveDefinite),
+        ),
+        (
+            signed_as(&message::<f32, 18>(0, 4, 1), &k0, 0, 22),
+            Some(WireError::Stale),
+        ),
+        (
+            signed_as(&message::<f32, 18>(0, 5, 2), &member_key(0, 1), 1, 23),
+            Some(WireError::Duplicate),
+        ),
+    ];
+    for (f, want) in &plan {
+        assert_eq!(one::<f32, 18, 3>(&mut rx, f).err(), *want);
+    }
+    let d = rx.drops();
+    for (_, want) in &plan {
+        if let Some(e) = want {
+            assert_eq!(d.get(*e), 1, "{e}");
+        }
+    }
+    assert_eq!(d.total(), 13);
+    assert_eq!(rx.accepted(), 1);
+    assert_eq!(rx.keys().last_used(0), Some(1));
+}
+
 // ------------------------------------------------------------ properties
+
+/// A table receiver as `arbitrary_*` meet it: keys 0 and 1 of sender 0,
+/// key 0 of sender 1, sender 2's key 0 retired.
+fn keyed_rx() -> KeyedReceiver<3, 2> {
+    let mut rx = table_rx();
+    let t = rx.keys_mut();
+    t.install(0, 1, Key::new(&member_key(0, 1))).unwrap();
+    t.retire(2, 0).unwrap();
+    rx
+}
+
+/// One step of `key_table_follows_the_model` (sender 3 is outside the
+/// swarm; a retirement through 255 is a revocation).
+#[derive(Clone, Copy, Debug)]
+enum KeyOp {
+    Install(u8, u8),
+    Retire(u8, u8),
+    Send {
+        sender: u8,
+        id: u8,
+        counter: u64,
+        forged: bool,
+    },
+}
+
+fn key_op() -> impl Strategy<Value = KeyOp> {
+    let sender = || prop_oneof![6 => 0u8..3, 1 => Just(3u8)];
+    prop_oneof![
+        3 => (sender(), 0u8..4).prop_map(|(s, id)| KeyOp::Install(s, id)),
+        1 => (sender(), prop_oneof![6 => 0u8..4, 1 => Just(u8::MAX)])
+            .prop_map(|(s, id)| KeyOp::Retire(s, id)),
+        8 => (sender(), 0u8..4, 0u64..48, prop::bool::weighted(0.15)).prop_map(
+            |(sender, id, counter, forged)| KeyOp::Send { sender, id, counter, forged }
+        ),
+    ]
+}
 
 fn config() -> ProptestConfig {
     ProptestConfig {
@@ -1006,33 +1500,135 @@ fn config() -> ProptestConfig {
 proptest! {
     #![proptest_config(config())]
 
-    /// Arbitrary bytes never panic and are never accepted.
+    /// Arbitrary bytes never panic and are never accepted, with no key, a
+    /// swarm key or per-sender keys (some retired).
     #[test]
     fn arbitrary_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..2000)) {
         let mut rx = Receiver::<3>::new();
         let mut srx = Receiver::<3>::with_key(Key::new(&KEY));
+        let mut krx = keyed_rx();
         prop_assert!(rx.receive::<f32, 18>(&bytes).is_err());
         prop_assert!(rx.receive::<f64, 6>(&bytes).is_err());
         prop_assert!(srx.receive::<f32, 18>(&bytes).is_err());
-        prop_assert_eq!(rx.drops().total() + srx.drops().total(), 3);
+        prop_assert!(krx.receive::<f32, 18>(&bytes).is_err());
+        prop_assert!(krx.receive::<f64, 6>(&bytes).is_err());
+        prop_assert_eq!(rx.drops().total() + srx.drops().total() + krx.drops().total(), 5);
     }
 
     /// Arbitrary content behind a valid COBS framing and CRC (what a buggy
-    /// or hostile unsigned sender can send) never panics; with a key, never
-    /// accepted.
+    /// or hostile unsigned sender can send: any key id, any claimed sender)
+    /// never panics; with a key or per-sender keys, never accepted.
     #[test]
     fn arbitrary_content(
         mut content in proptest::collection::vec(any::<u8>(), 0..900),
-        fmt in prop_oneof![Just(0xD0u8), Just(0xD1), any::<u8>()],
+        fmt in prop_oneof![Just(0xD0u8), Just(0xD1), Just(0xD5), any::<u8>()],
         n in prop_oneof![Just(18u8), any::<u8>()],
+        key_id in prop_oneof![0u8..3, any::<u8>()],
+        sender in prop_oneof![0u8..4, any::<u8>()],
     ) {
-        content.splice(0..0, [fmt, n]);
+        content.splice(0..0, [fmt, n, key_id, sender]);
         let f = close(&content);
         let mut rx = Receiver::<3>::new();
         let mut srx = Receiver::<3>::with_key(Key::new(&KEY));
+        let mut krx = keyed_rx();
         let _ = rx.receive::<f32, 18>(&f);
         prop_assert!(srx.receive::<f32, 18>(&f).is_err());
+        prop_assert!(krx.receive::<f32, 18>(&f).is_err());
         prop_assert_eq!(rx.drops().total() + rx.accepted(), 1);
+        prop_assert_eq!(krx.drops().total(), 1);
+    }
+
+    /// Random installs, retirements, revocations and frames (own key or
+    /// another member's, fresh or used counters, any key id, unknown
+    /// senders) at a table receiver starting with key 0 of every sender:
+    /// every verdict and every table answer is that of a plain model of the
+    /// rules, and nothing panics.
+    #[test]
+    fn key_table_follows_the_model(ops in proptest::collection::vec(key_op(), 1..40)) {
+        let mut rx = table_rx();
+        let mut held: [Vec<u8>; 3] = [vec![0], vec![0], vec![0]];
+        let mut floor: [Option<u8>; 3] = [None; 3];
+        let mut last: [Option<u64>; 3] = [None; 3];
+        let mut used: [Option<u8>; 3] = [None; 3];
+        let mut drops = WireDrops::ZERO;
+        for (step, op) in ops.iter().enumerate() {
+            match *op {
+                KeyOp::Install(s, id) => {
+                    let i = s as usize;
+                    let want = if i >= 3 {
+                        Err(KeyError::UnknownSender)
+                    } else if floor[i].is_some_and(|f| id <= f) {
+                        Err(KeyError::Retired)
+                    } else if held[i].contains(&id) {
+                        Err(KeyError::IdInUse)
+                    } else if held[i].len() == 2 {
+                        Err(KeyError::TableFull)
+                    } else {
+                        held[i].push(id);
+                        Ok(())
+                    };
+                    let got = rx.keys_mut().install(s, id, Key::new(&member_key(s, id)));
+                    prop_assert_eq!(got, want);
+                }
+                KeyOp::Retire(s, through) => {
+                    let i = s as usize;
+                    let want = if i >= 3 {
+                        Err(KeyError::UnknownSender)
+                    } else {
+                        floor[i] = Some(floor[i].map_or(through, |f| f.max(through)));
+                        let before = held[i].len();
+                        held[i].retain(|&id| id > through);
+                        Ok(before - held[i].len())
+                    };
+                    let got = if through == u8::MAX {
+                        rx.keys_mut().revoke(s)
+                    } else {
+                        rx.keys_mut().retire(s, through)
+                    };
+                    prop_assert_eq!(got, want);
+                }
+                KeyOp::Send { sender, id, counter, forged } => {
+                    let i = sender as usize;
+                    let signer = if forged { (sender + 1) % 4 } else { sender };
+                    let m = message::<f32, 6>(sender, step as u32, counter);
+                    let f = signed_as(&m, &member_key(signer, id), id, counter);
+                    let want = if i >= 3 {
+                        Err(WireError::UnknownSender)
+                    } else if floor[i].is_some_and(|f| id <= f) {
+                        Err(WireError::RetiredKey)
+                    } else if !held[i].contains(&id) {
+                        Err(WireError::UnknownKeyId)
+                    } else if forged {
+                        Err(WireError::BadTag)
+                    } else if last[i].is_some_and(|c| counter <= c) {
+                        Err(WireError::Replayed)
+                    } else {
+                        last[i] = Some(counter);
+                        used[i] = Some(id);
+                        Ok(())
+                    };
+                    if let Err(e) = want {
+                        drops.count(e);
+                    }
+                    let got = rx.receive::<f32, 6>(&f).map(|_| ());
+                    prop_assert_eq!(got, want, "step {}", step);
+                }
+            }
+            for s in 0..4u8 {
+                let i = s as usize;
+                let n = if i < 3 { held[i].len() } else { 0 };
+                prop_assert_eq!(rx.keys().held(s), n);
+                if i < 3 {
+                    prop_assert_eq!(rx.keys().retired_through(s), floor[i]);
+                    prop_assert_eq!(rx.keys().last_used(s), used[i]);
+                    prop_assert_eq!(rx.last_counter(s), last[i]);
+                    for &id in &held[i] {
+                        prop_assert!(rx.keys().holds(s, id));
+                    }
+                }
+            }
+        }
+        prop_assert_eq!(*rx.drops(), drops);
     }
 
     /// Random messages round-trip bit-exactly, in both precisions and modes.
@@ -1105,7 +1701,9 @@ proptest! {
 /// The previous, streaming implementation of `Receiver::check` (three
 /// byte-by-byte COBS passes, postcard's deserializer), kept as the oracle of
 /// the rejection behaviour: same verdict on every frame, for a receiver with
-/// empty replay tables.
+/// empty replay tables and a swarm key (or none). Signed frames are those
+/// of version 1: the key id after the header, the claimed sender and the
+/// key id checked before the tag.
 mod reference {
     use super::*;
     use core::marker::PhantomData;
@@ -1283,7 +1881,7 @@ mod reference {
         let (data, sent) = content.split_at(len - 4);
         let crc_ok = crc32(data).to_le_bytes() == sent;
         let (format, n) = (content[0], content[1]);
-        let tail = 8 + 16 + 4;
+        let tail = 1 + 8 + 16 + 4;
         let tag_ok = match key {
             Some(k) if format & 1 != 0 && len >= 2 + tail => {
                 let mut mac = Hmac::<Sha256>::new_from_slice(k).unwrap();
@@ -1297,10 +1895,11 @@ mod reference {
             return Err(WireError::BadCrc);
         }
         let t_flag = if T::BYTES == 8 { 2 } else { 0 };
-        if format & 0xFC != 0xD0 || format & 2 != t_flag {
+        let signed = format & 1 != 0;
+        let version = if signed { 0xD4 } else { 0xD0 };
+        if format & 0xFC != version || format & 2 != t_flag {
             return Err(WireError::WrongFormat);
         }
-        let signed = format & 1 != 0;
         let auth = match (signed, key.is_some()) {
             (true, true) => Auth::HmacSha256,
             (false, false) => Auth::None,
@@ -1313,11 +1912,20 @@ mod reference {
         {
             return Err(WireError::WrongDimension);
         }
+        if signed {
+            let (key_id, sender) = (content[2], content[3]);
+            if sender as usize >= L {
+                return Err(WireError::UnknownSender);
+            }
+            if key_id != 0 {
+                return Err(WireError::UnknownKeyId);
+            }
+        }
         if !tag_ok {
             return Err(WireError::BadTag);
         }
         let mut r = CobsReader::new(body);
-        r.take(2)?;
+        r.take(2 + signed as usize)?;
         let payload = len - 2 - auth.overhead() - 4;
         let mut de = postcard::Deserializer::from_flavor(Source {
             cobs: r,
@@ -1407,6 +2015,7 @@ fn verdicts_match_reference_on_crafted_frames() {
     // Content edits with a fresh CRC: format, N, sender, varint, lengths.
     for (at, v) in [
         (0, 0xD1),
+        (0, 0xD5),
         (0, 0xD2),
         (0, 0x00),
         (1, 17),
@@ -1466,7 +2075,13 @@ fn verdicts_match_reference_on_crafted_frames() {
         same_verdict::<f32, 18>(&s[..k], Some(&KEY));
     }
     let body = &sc[..sc.len() - 16];
-    for (at, v) in [(2, 7u8), (4, 0xFF), (body.len() - 1, 0xAA)] {
+    for (at, v) in [
+        (2, 7u8),
+        (3, 1),
+        (3, 0x80),
+        (5, 0xFF),
+        (body.len() - 1, 0xAA),
+    ] {
         let mut d = body.to_vec();
         d[at] ^= v;
         same_verdict::<f32, 18>(&retag(&d, &KEY), Some(&KEY));
@@ -1490,7 +2105,7 @@ proptest! {
         let key = if auth { Some(&KEY) } else { None };
         same_verdict::<f32, 18>(&bytes, key);
         let mut content = bytes.clone();
-        content.splice(0..0, [0xD0 | auth as u8, 18]);
+        content.splice(0..0, [if auth { 0xD5 } else { 0xD0 }, 18]);
         same_verdict::<f32, 18>(&close(&content), key);
         let m = message::<f32, 18>((seed % 4) as u8, epoch, seed);
         let f = if auth { signed(&m, &KEY, seed) } else { frame(&m) };

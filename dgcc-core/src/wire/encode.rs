@@ -1,5 +1,6 @@
 //! Frames out: the payload staged a chunk at a time through the CRC, the
-//! optional tag and COBS ([`encode`], [`encode_signed`], [`Signer`]).
+//! optional key id and tag, and COBS ([`encode`], [`encode_signed`],
+//! [`encode_signed_with_id`], [`Signer`]).
 
 use super::*;
 
@@ -100,21 +101,27 @@ impl Sink<'_> {
 
 pub(super) fn encode_with<T: WireScalar, const N: usize>(
     msg: &Message<T, N>,
-    signing: Option<(&Key, u64)>,
+    signing: Option<(&Key, KeyId, u64)>,
     out: &mut [u8],
 ) -> Result<usize, EncodeError> {
     const { assert!(N <= MAX_N, "dgcc-core wire: N must fit in one byte") };
-    let auth = if signing.is_some() { FLAG_AUTH } else { 0 };
     let mut sink = Sink {
         cobs: CobsWriter::new(out)?,
         crc: Crc32::new(),
-        mac: signing.map(|(k, _)| k.mac.clone()),
+        mac: signing.map(|(k, _, _)| k.mac.clone()),
         buf: [0; CHUNK],
         fill: 0,
     };
-    sink.write(&[MAGIC | T::FLAG | auth, N as u8])?;
+    let (magic, auth) = match signing {
+        None => (MAGIC, 0),
+        Some(_) => (MAGIC_SIGNED, FLAG_AUTH),
+    };
+    sink.write(&[magic | T::FLAG | auth, N as u8])?;
+    if let Some((_, key_id, _)) = signing {
+        sink.write(&[key_id])?;
+    }
     sink.payload(msg)?;
-    if let Some((_, counter)) = signing {
+    if let Some((_, _, counter)) = signing {
         sink.write(&counter.to_le_bytes())?;
         sink.flush()?;
         if let Some(mac) = sink.mac.take() {
@@ -138,33 +145,59 @@ pub fn encode<T: WireScalar, const N: usize>(
     encode_with(msg, None, out)
 }
 
-/// Encodes a signed frame with this `counter`; see [`Signer`] for the
-/// counter bookkeeping. The caller must never reuse a counter with a key.
+/// Encodes a signed frame under key id 0 (a swarm key) with this
+/// `counter`; see [`Signer`] for the counter bookkeeping. The caller must
+/// never reuse a counter with a key.
 pub fn encode_signed<T: WireScalar, const N: usize>(
     msg: &Message<T, N>,
     key: &Key,
     counter: u64,
     out: &mut [u8],
 ) -> Result<usize, EncodeError> {
-    encode_with(msg, Some((key, counter)), out)
+    encode_with(msg, Some((key, 0, counter)), out)
 }
 
-/// A sender of signed frames: the swarm key and the next counter.
+/// Encodes a signed frame under `key`, announced as key id `key_id`, with
+/// this `counter`. The receiver verifies it with the key it holds as key
+/// `key_id` of the message's sender; the counter must increase per sender
+/// across keys (see [`Signer`]).
+pub fn encode_signed_with_id<T: WireScalar, const N: usize>(
+    msg: &Message<T, N>,
+    key: &Key,
+    key_id: KeyId,
+    counter: u64,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
+    encode_with(msg, Some((key, key_id, counter)), out)
+}
+
+/// A sender of signed frames: its key, the key's id and the next counter.
 ///
-/// Start the counter above every counter this sender ever used with this
-/// key: persist it, or derive it from a clock (e.g. microseconds since a
-/// fixed date, as MAVLink 2 does in 10 us units).
+/// Start the counter above every counter this sender ever used: persist
+/// it, or derive it from a clock (e.g. microseconds since a fixed date, as
+/// MAVLink 2 does in 10 us units). The counter is the sender's, not the
+/// key's: [`Signer::rotate`] keeps it, because receivers keep one replay
+/// counter per sender across its keys.
 #[derive(Clone, Debug)]
 pub struct Signer {
     key: Key,
+    key_id: KeyId,
     next: u64,
 }
 
 impl Signer {
-    /// A signer whose first frame carries `first_counter`.
+    /// A signer with key id 0 (a swarm key, or a sender's first key) whose
+    /// first frame carries `first_counter`.
     pub fn new(key: Key, first_counter: u64) -> Self {
+        Self::with_key_id(key, 0, first_counter)
+    }
+
+    /// A signer whose frames announce `key_id` and whose first frame
+    /// carries `first_counter`.
+    pub fn with_key_id(key: Key, key_id: KeyId, first_counter: u64) -> Self {
         Signer {
             key,
+            key_id,
             next: first_counter,
         }
     }
@@ -172,6 +205,23 @@ impl Signer {
     /// The counter the next frame will carry.
     pub fn next_counter(&self) -> u64 {
         self.next
+    }
+
+    /// The key id the frames announce.
+    pub fn key_id(&self) -> KeyId {
+        self.key_id
+    }
+
+    /// Signs from the next frame on with `key` as key `key_id`, which must
+    /// be above the current id ([`KeyError::IdNotNewer`] otherwise, and
+    /// nothing changes). The counter carries on.
+    pub fn rotate(&mut self, key: Key, key_id: KeyId) -> Result<(), KeyError> {
+        if key_id <= self.key_id {
+            return Err(KeyError::IdNotNewer);
+        }
+        self.key = key;
+        self.key_id = key_id;
+        Ok(())
     }
 
     /// Encodes a signed frame and advances the counter (only on success).
@@ -184,7 +234,7 @@ impl Signer {
             .next
             .checked_add(1)
             .ok_or(EncodeError::CounterExhausted)?;
-        let len = encode_signed(msg, &self.key, self.next, out)?;
+        let len = encode_signed_with_id(msg, &self.key, self.key_id, self.next, out)?;
         self.next = after;
         Ok(len)
     }

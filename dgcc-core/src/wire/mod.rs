@@ -1,5 +1,5 @@
 //! The fusion [`Message`] on the wire: a postcard payload, a CRC-32, an
-//! optional HMAC-SHA256-128 tag and replay counter, COBS-framed.
+//! optional key id, HMAC-SHA256-128 tag and replay counter, COBS-framed.
 //!
 //! Nothing here allocates or panics on data: [`encode`] and
 //! [`Signer::encode`] write into the caller's buffer and return the used
@@ -8,24 +8,35 @@
 //! returns a checked [`Message`] or a [`WireError`], counted in
 //! [`WireDrops`]. [`content_len`] and [`max_frame_len`] give the sizes.
 //!
+//! Signed frames carry the id of the key they are signed with. A receiver
+//! finds that key in its [`KeyStore`]: one [`SwarmKey`] for every sender
+//! (key id 0; [`Receiver::with_key`]), or a [`KeyTable`] of per-sender keys
+//! ([`Receiver::with_keys`]), in which a sender's keys are installed and
+//! retired by id, so that keys rotate in flight and a frame is accepted
+//! only under a key held for the sender it claims to be from.
+//!
 //! The frame layout, the order of the checks, the sizes, the cost, the
-//! replay rule of signed frames ([`Receiver::set_counter_floor`]) and the
-//! threat model are documented in `docs/wire.md`.
+//! replay rule of signed frames ([`Receiver::set_counter_floor`]), the
+//! rotation procedure and the threat model are documented in
+//! `docs/wire.md`.
 //!
 //! One module each: `checksum` (the CRC-32), `cobs` (the COBS writer),
-//! `encode` (frames out), `decode` (frames in: COBS, CRC, payload) and
-//! `receiver` (the replay-protected receiving end); this file holds the
-//! sizes, the scalar trait, the key and the error and counter types.
+//! `encode` (frames out), `decode` (frames in: COBS, CRC, payload),
+//! `keys` (the key stores) and `receiver` (the replay-protected receiving
+//! end); this file holds the sizes, the scalar trait, the key and the
+//! error and counter types.
 
 mod checksum;
 mod cobs;
 mod decode;
 mod encode;
+mod keys;
 mod receiver;
 
 pub use decode::blank;
-pub use encode::{Signer, encode, encode_signed};
-pub use receiver::Receiver;
+pub use encode::{Signer, encode, encode_signed, encode_signed_with_id};
+pub use keys::{KeyError, KeyId, KeyStore, KeyTable, SwarmKey};
+pub use receiver::{KeyedReceiver, Receiver};
 
 use crate::fusion::{Checked, Message, Rejection};
 use crate::real::Real;
@@ -42,6 +53,8 @@ use sha2::Sha256;
 
 /// The length of the header (format byte and `N`).
 pub const HEADER_LEN: usize = 2;
+/// The length of the key id of a signed frame (right after the header).
+pub const KEY_ID_LEN: usize = 1;
 /// The length of the replay counter of a signed frame.
 pub const COUNTER_LEN: usize = 8;
 /// The length of the truncated HMAC-SHA256 tag of a signed frame (128 bits).
@@ -55,10 +68,12 @@ pub const MAX_N: usize = 255;
 /// The largest swarm a [`Receiver`] can serve (the sender travels as one byte).
 pub const MAX_SENDERS: usize = 256;
 
-/// The format byte's fixed part (magic and version 0).
+/// The format byte's fixed part of an unsigned frame: magic `0xD` (bits
+/// 7..4) and version 0 (bits 3..2).
 const MAGIC: u8 = 0xD0;
-/// Mask of the format byte's fixed part.
-const MAGIC_MASK: u8 = 0xFC;
+/// The format byte's fixed part of a signed frame: magic `0xD` and
+/// version 1 (signed frames carry a key id since version 1).
+const MAGIC_SIGNED: u8 = 0xD4;
 const FLAG_AUTH: u8 = 0x01;
 const FLAG_F64: u8 = 0x02;
 
@@ -70,16 +85,17 @@ type HmacSha256 = Hmac<Sha256>;
 pub enum Auth {
     /// CRC only.
     None,
-    /// 64-bit counter and HMAC-SHA256 tag truncated to 128 bits.
+    /// Key id, 64-bit counter and HMAC-SHA256 tag truncated to 128 bits.
     HmacSha256,
 }
 
 impl Auth {
-    /// The bytes a frame of this kind adds to an unsigned one.
+    /// The bytes a frame of this kind adds to an unsigned one (25 for
+    /// [`Auth::HmacSha256`]: key id, counter, tag).
     pub const fn overhead(self) -> usize {
         match self {
             Auth::None => 0,
-            Auth::HmacSha256 => COUNTER_LEN + TAG_LEN,
+            Auth::HmacSha256 => KEY_ID_LEN + COUNTER_LEN + TAG_LEN,
         }
     }
 }
@@ -180,7 +196,8 @@ impl WireScalar for f64 {
     }
 }
 
-/// A per-swarm 256-bit key for signed frames. Holds the keyed HMAC state
+/// A 256-bit key for signed frames: a swarm key ([`SwarmKey`]) or one
+/// sender's key ([`KeyTable`], [`Signer`]). Holds the keyed HMAC state
 /// only; its `Debug` prints no key material.
 #[derive(Clone)]
 pub struct Key {
@@ -228,18 +245,28 @@ pub enum WireError {
     BadFraming,
     /// The CRC-32 does not match.
     BadCrc,
-    /// Unknown format byte (magic, version, scalar type), or a signed frame
-    /// at a receiver without a key.
+    /// Unknown format byte (magic, version, scalar type; the version-0
+    /// signed format without a key id is no longer known), or a signed
+    /// frame at a receiver without a key.
     WrongFormat,
     /// The frame is not one of dimension `N`: the header's `N` differs, the
     /// length does not fit, the payload ends early, has trailing bytes or
     /// does not parse.
     WrongDimension,
-    /// The tag does not match the swarm key, or an unsigned frame arrived at
-    /// a receiver that requires signatures.
+    /// The tag does not verify under the key the receiver holds for the
+    /// frame's claimed sender and key id: signed with another key (another
+    /// member's, a wrong swarm key) or altered after signing; or an
+    /// unsigned frame arrived at a receiver that requires signatures.
     BadTag,
     /// The sender index is not below the swarm size `L`.
     UnknownSender,
+    /// A signed frame under a key id that the receiver holds no key for,
+    /// for the claimed sender, and that is not retired (a key not yet
+    /// installed, or a made-up id).
+    UnknownKeyId,
+    /// A signed frame under a key id that the receiver has retired for the
+    /// claimed sender ([`KeyTable::retire`]).
+    RetiredKey,
     /// A signed frame whose counter is not above the last authentic one
     /// from that sender.
     Replayed,
@@ -262,6 +289,8 @@ impl fmt::Display for WireError {
             WireError::WrongDimension => "wrong dimension or malformed payload",
             WireError::BadTag => "bad or missing authentication tag",
             WireError::UnknownSender => "unknown sender",
+            WireError::UnknownKeyId => "unknown key id for the sender",
+            WireError::RetiredKey => "retired key",
             WireError::Replayed => "replayed counter",
             WireError::NonFinite => "non-finite value",
             WireError::NotPositiveDefinite => "information matrix not positive definite",
@@ -287,6 +316,10 @@ pub struct WireDrops {
     pub bad_tag: u32,
     /// [`WireError::UnknownSender`].
     pub unknown_sender: u32,
+    /// [`WireError::UnknownKeyId`].
+    pub unknown_key_id: u32,
+    /// [`WireError::RetiredKey`].
+    pub retired_key: u32,
     /// [`WireError::Replayed`].
     pub replayed: u32,
     /// [`WireError::NonFinite`].
@@ -300,6 +333,23 @@ pub struct WireDrops {
 }
 
 impl WireDrops {
+    /// No drops.
+    pub const ZERO: WireDrops = WireDrops {
+        bad_framing: 0,
+        bad_crc: 0,
+        wrong_format: 0,
+        wrong_dimension: 0,
+        bad_tag: 0,
+        unknown_sender: 0,
+        unknown_key_id: 0,
+        retired_key: 0,
+        replayed: 0,
+        non_finite: 0,
+        not_positive_definite: 0,
+        stale: 0,
+        duplicate: 0,
+    };
+
     fn slot(&mut self, e: WireError) -> &mut u32 {
         match e {
             WireError::BadFraming => &mut self.bad_framing,
@@ -308,6 +358,8 @@ impl WireDrops {
             WireError::WrongDimension => &mut self.wrong_dimension,
             WireError::BadTag => &mut self.bad_tag,
             WireError::UnknownSender => &mut self.unknown_sender,
+            WireError::UnknownKeyId => &mut self.unknown_key_id,
+            WireError::RetiredKey => &mut self.retired_key,
             WireError::Replayed => &mut self.replayed,
             WireError::NonFinite => &mut self.non_finite,
             WireError::NotPositiveDefinite => &mut self.not_positive_definite,
@@ -337,6 +389,8 @@ impl WireDrops {
             self.wrong_dimension,
             self.bad_tag,
             self.unknown_sender,
+            self.unknown_key_id,
+            self.retired_key,
             self.replayed,
             self.non_finite,
             self.not_positive_definite,

@@ -1,23 +1,28 @@
-//! The receiving end: key, per-sender replay tables, drop counters.
+//! The receiving end: key store, per-sender replay tables, drop counters.
 
 use super::*;
 
-/// The receiving end: the swarm key (if frames are signed), the per-sender
-/// replay tables and the drop counters of a swarm of `L` UAVs. Fixed size,
-/// no allocation.
+/// The receiving end: the key store `S` (a [`SwarmKey`], none for unsigned
+/// frames, or a [`KeyTable`] of per-sender keys), the per-sender replay
+/// tables and the drop counters of a swarm of `L` UAVs. Fixed size, no
+/// allocation.
 #[derive(Clone)]
-pub struct Receiver<const L: usize> {
-    key: Option<Key>,
+pub struct Receiver<const L: usize, S: KeyStore = SwarmKey> {
+    keys: S,
     last_counter: [Option<u64>; L],
     last_epoch: [Option<u32>; L],
     drops: WireDrops,
     accepted: u32,
 }
 
-impl<const L: usize> fmt::Debug for Receiver<L> {
+/// A receiver of frames signed with per-sender keys, up to `K` per sender.
+pub type KeyedReceiver<const L: usize, const K: usize> = Receiver<L, KeyTable<L, K>>;
+
+impl<const L: usize, S: KeyStore> fmt::Debug for Receiver<L, S> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Receiver")
-            .field("signed", &self.key.is_some())
+            .field("signed", &self.keys.signed())
+            .field("keys", &self.keys)
             .field("last_counter", &self.last_counter)
             .field("last_epoch", &self.last_epoch)
             .field("drops", &self.drops)
@@ -33,54 +38,63 @@ impl<const L: usize> Default for Receiver<L> {
 }
 
 impl<const L: usize> Receiver<L> {
+    /// A receiver of unsigned frames (signed ones are refused as
+    /// [`WireError::WrongFormat`]).
+    pub const fn new() -> Self {
+        Self::with_keys(SwarmKey::none())
+    }
+
+    /// A receiver that accepts only frames signed with the swarm `key` as
+    /// key id 0 (unsigned ones are refused as [`WireError::BadTag`], other
+    /// key ids as [`WireError::UnknownKeyId`]).
+    pub fn with_key(key: Key) -> Self {
+        Self::with_keys(SwarmKey::new(key))
+    }
+}
+
+impl<const L: usize, S: KeyStore> Receiver<L, S> {
     const SIZE_FITS: () = assert!(
         L >= 1 && L <= MAX_SENDERS,
         "dgcc-core wire: Receiver<L> needs 1 <= L <= 256"
     );
 
-    /// A receiver of unsigned frames (signed ones are refused as
-    /// [`WireError::WrongFormat`]).
-    pub const fn new() -> Self {
+    /// A receiver with this key store: with a [`KeyTable`], it accepts only
+    /// signed frames whose tag verifies under the key it holds for the
+    /// claimed sender and the frame's key id.
+    pub const fn with_keys(keys: S) -> Self {
         let () = Self::SIZE_FITS;
         Receiver {
-            key: None,
+            keys,
             last_counter: [None; L],
             last_epoch: [None; L],
-            drops: WireDrops {
-                bad_framing: 0,
-                bad_crc: 0,
-                wrong_format: 0,
-                wrong_dimension: 0,
-                bad_tag: 0,
-                unknown_sender: 0,
-                replayed: 0,
-                non_finite: 0,
-                not_positive_definite: 0,
-                stale: 0,
-                duplicate: 0,
-            },
+            drops: WireDrops::ZERO,
             accepted: 0,
         }
     }
 
-    /// A receiver that accepts only frames signed with `key` (unsigned ones
-    /// are refused as [`WireError::BadTag`]).
-    pub fn with_key(key: Key) -> Self {
-        let mut r = Self::new();
-        r.key = Some(key);
-        r
+    /// The key store.
+    pub fn keys(&self) -> &S {
+        &self.keys
+    }
+
+    /// The key store, to install and retire keys in flight
+    /// ([`KeyTable::install`], [`KeyTable::retire`]): the replay tables and
+    /// counters are kept.
+    pub fn keys_mut(&mut self) -> &mut S {
+        &mut self.keys
     }
 
     /// Accept from `sender` only counters above `floor` from now on (e.g.
     /// a persisted table, or the local clock minus a window, after a
-    /// restart). Never lowers the table. Ignored for an unknown sender.
+    /// restart), under any of its keys. Never lowers the table. Ignored for
+    /// an unknown sender.
     pub fn set_counter_floor(&mut self, sender: u8, floor: u64) {
         if let Some(c) = self.last_counter.get_mut(sender as usize) {
             *c = Some(c.map_or(floor, |c| c.max(floor)));
         }
     }
 
-    /// The counter of the last authentic frame from `sender`.
+    /// The counter of the last authentic frame from `sender` (under any key).
     pub fn last_counter(&self, sender: u8) -> Option<u64> {
         self.last_counter.get(sender as usize).copied().flatten()
     }
@@ -214,16 +228,18 @@ impl<const L: usize> Receiver<L> {
         // Header.
         let mut r = Decoded::new(body);
         let [format, n] = r.take::<HEADER_LEN>()?;
-        if format & MAGIC_MASK != MAGIC || format & FLAG_F64 != T::FLAG {
+        let signed = if format == MAGIC | T::FLAG {
+            false
+        } else if format == MAGIC_SIGNED | T::FLAG | FLAG_AUTH {
+            true
+        } else {
             return Err(WireError::WrongFormat);
-        }
-        let signed = format & FLAG_AUTH != 0;
-        let key = match (signed, &self.key) {
-            (true, Some(k)) => Some(k),
-            (false, None) => None,
-            (false, Some(_)) => return Err(WireError::BadTag),
-            (true, None) => return Err(WireError::WrongFormat),
         };
+        match (signed, self.keys.signed()) {
+            (false, true) => return Err(WireError::BadTag),
+            (true, false) => return Err(WireError::WrongFormat),
+            _ => {}
+        }
         let auth = if signed { Auth::HmacSha256 } else { Auth::None };
         if n as usize != N
             || len < content_len(T::BYTES, N, auth, 0)
@@ -233,13 +249,20 @@ impl<const L: usize> Receiver<L> {
         }
         let payload = len - HEADER_LEN - auth.overhead() - CRC_LEN;
 
-        // Pass 2 (signed frames): the tag over everything before it.
+        // Pass 2 (signed frames): the tag, under the key of the frame's key
+        // id held for the claimed sender.
         let mut counter = [0u8; COUNTER_LEN];
-        if let Some(k) = key {
+        let mut key_id = 0;
+        if signed {
+            [key_id] = r.take::<KEY_ID_LEN>()?;
             let mut t = r;
-            let mut mac = k.mac.clone();
-            mac.update(&[format, n]);
-            t.feed(payload, |c| mac.update(c))?;
+            let [sender] = t.take::<1>()?;
+            if sender as usize >= L {
+                return Err(WireError::UnknownSender);
+            }
+            let mut mac = self.keys.lookup(sender, key_id)?.0.mac.clone();
+            mac.update(&[format, n, key_id, sender]);
+            t.feed(payload - 1, |c| mac.update(c))?;
             counter = t.take::<COUNTER_LEN>()?;
             mac.update(&counter);
             let tag = t.take::<TAG_LEN>()?;
@@ -261,6 +284,7 @@ impl<const L: usize> Receiver<L> {
                 return Err(WireError::Replayed);
             }
             self.last_counter[s] = Some(counter);
+            self.keys.used(out.sender, key_id);
         }
         if content {
             out.check_content().map_err(|e| match e {
