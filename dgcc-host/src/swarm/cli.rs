@@ -6,7 +6,7 @@ use std::time::Duration;
 use dgcc_core::Algorithm;
 
 use super::{
-    LinkModel, NodeStats, SwarmConfig, SwarmError, SwarmOutput, TimingSummary, drops_csv,
+    KeyMode, LinkModel, NodeStats, SwarmConfig, SwarmError, SwarmOutput, TimingSummary, drops_csv,
     estimates_csv, rms3d_per_uav, run_swarm,
 };
 use crate::dataset::read_dataset;
@@ -52,18 +52,45 @@ pub struct SwarmArgs {
     /// Bits flipped in a corrupted copy.
     #[arg(long, default_value_t = 1)]
     pub corrupt_bits: u32,
-    /// Sign frames with this swarm key (64 hex digits).
+    /// Sign frames with this swarm key, or the master of the members' keys
+    /// (64 hex digits).
     #[arg(long)]
     pub key: Option<String>,
+    /// Whose key signs a frame: one swarm key, or every member its own
+    /// (derived from --key; receivers verify each frame with the key of the
+    /// member it claims to be from).
+    #[arg(long, value_enum, default_value = "swarm")]
+    pub keys: KeyMode,
+    /// Rotate every member to key id 1 at this dataset epoch (receivers
+    /// hold key 1 from the start; needs --key).
+    #[arg(long)]
+    pub rotate_at: Option<u32>,
+    /// Epochs after --rotate-at at which receivers retire key id 0.
+    #[arg(long, default_value_t = 3)]
+    pub retire_after: u32,
     /// Give these UAVs a wrong key (comma separated ids; needs --key).
     #[arg(long, value_delimiter = ',')]
     pub wrong_key: Vec<usize>,
+    /// Impostors IMPOSTOR:VICTIM (comma separated): the impostor sends its
+    /// message under the victim's id, signed with its own key.
+    #[arg(long, value_delimiter = ',', value_parser = parse_pair)]
+    pub impersonate: Vec<(usize, usize)>,
     /// Write estimates.csv, drops.csv and timing.csv into this directory.
     #[arg(long, short)]
     pub out: Option<PathBuf>,
     /// Per-node epoch budget, milliseconds.
     #[arg(long, default_value_t = 100.0)]
     pub budget_ms: f64,
+}
+
+/// `C:V` as `(C, V)`.
+fn parse_pair(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("{s:?}: expected IMPOSTOR:VICTIM, two UAV ids");
+    let (c, v) = s.split_once(':').ok_or_else(bad)?;
+    Ok((
+        c.trim().parse().map_err(|_| bad())?,
+        v.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 fn parse_key(hex: &str) -> Result<[u8; 32], SwarmError> {
@@ -96,7 +123,11 @@ impl SwarmArgs {
                 corrupt_bits: self.corrupt_bits,
             },
             key: self.key.as_deref().map(parse_key).transpose()?,
+            keys: self.keys,
+            rotate_at: self.rotate_at,
+            retire_after: self.retire_after,
             wrong_key: self.wrong_key.clone(),
+            impersonate: self.impersonate.clone(),
         })
     }
 }
@@ -118,7 +149,7 @@ fn ms(d: Duration) -> f64 {
 pub fn drops_table(nodes: &[NodeStats]) -> String {
     use std::fmt::Write as _;
     let mut s = String::from(
-        "uav  epochs  sent  accepted  not_fused | link: lost late dup corrupt | wire: framing crc tag dim replay stale dup other | fuse: stale dup other\n",
+        "uav  epochs  sent  accepted  not_fused | link: lost late dup corrupt | wire: framing crc tag keyid retired dim replay stale dup other | fuse: stale dup other\n",
     );
     for n in nodes {
         let (l, w, f) = (&n.link, &n.wire, &n.fusion);
@@ -126,7 +157,7 @@ pub fn drops_table(nodes: &[NodeStats]) -> String {
         let fuse_other = f.unknown_sender + f.future + f.non_finite + f.not_positive_definite;
         let _ = writeln!(
             s,
-            "{:>3}  {:>6}  {:>4}  {:>8}  {:>9} | {:>10} {:>4} {:>3} {:>7} | {:>13} {:>3} {:>3} {:>3} {:>6} {:>5} {:>3} {:>5} | {:>11} {:>3} {:>5}",
+            "{:>3}  {:>6}  {:>4}  {:>8}  {:>9} | {:>10} {:>4} {:>3} {:>7} | {:>13} {:>3} {:>3} {:>5} {:>7} {:>3} {:>6} {:>5} {:>3} {:>5} | {:>11} {:>3} {:>5}",
             n.uav,
             n.epochs,
             n.sent,
@@ -139,6 +170,8 @@ pub fn drops_table(nodes: &[NodeStats]) -> String {
             w.bad_framing,
             w.bad_crc,
             w.bad_tag,
+            w.unknown_key_id,
+            w.retired_key,
             w.wrong_dimension,
             w.replayed,
             w.stale,
@@ -183,6 +216,27 @@ pub fn timing_table(out: &SwarmOutput, budget: Duration) -> String {
     s
 }
 
+/// How the frames are signed, for the summary line.
+fn frames_label(cfg: &SwarmConfig) -> String {
+    if cfg.key.is_none() {
+        return "unsigned frames".into();
+    }
+    let mut s = String::from(match cfg.keys {
+        KeyMode::Swarm => "signed frames (swarm key)",
+        KeyMode::PerSender => "signed frames (per-sender keys)",
+    });
+    if let Some(r) = cfg.rotate_at {
+        s += &format!(
+            ", key 1 from epoch {r}, key 0 retired from epoch {}",
+            r.saturating_add(cfg.retire_after)
+        );
+    }
+    for (c, v) in &cfg.impersonate {
+        s += &format!(", uav {c} poses as uav {v}");
+    }
+    s
+}
+
 /// `dgcc swarm DATASET ...`.
 pub fn run_cli(args: &SwarmArgs) -> Result<(), SwarmError> {
     let cfg = args.config()?;
@@ -203,11 +257,7 @@ pub fn run_cli(args: &SwarmArgs) -> Result<(), SwarmError> {
         cfg.algorithm.name(),
         args.scalar,
         cfg.link,
-        if cfg.key.is_some() {
-            "signed frames"
-        } else {
-            "unsigned frames"
-        }
+        frames_label(&cfg)
     );
     print!("{}", drops_table(&out.nodes));
     if let Some(truth) = &ds.truth {

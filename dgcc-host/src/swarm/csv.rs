@@ -46,14 +46,14 @@ pub fn drops_csv(nodes: &[NodeStats]) -> String {
         "uav,epochs,sent,no_message,accepted,not_fused,update_skipped,fusion_fallback,\
 link_offered,link_lost,link_delayed,link_duplicated,link_corrupted,link_delivered,link_in_flight_at_end,\
 wire_bad_framing,wire_bad_crc,wire_wrong_format,wire_wrong_dimension,wire_bad_tag,wire_unknown_sender,\
-wire_replayed,wire_non_finite,wire_not_positive_definite,wire_stale,wire_duplicate,\
+wire_unknown_key_id,wire_retired_key,wire_replayed,wire_non_finite,wire_not_positive_definite,wire_stale,wire_duplicate,\
 fuse_unknown_sender,fuse_stale,fuse_future,fuse_duplicate,fuse_non_finite,fuse_not_positive_definite\n",
     );
     for n in nodes {
         let (l, w, f) = (&n.link, &n.wire, &n.fusion);
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             n.uav,
             n.epochs,
             n.sent,
@@ -75,6 +75,8 @@ fuse_unknown_sender,fuse_stale,fuse_future,fuse_duplicate,fuse_non_finite,fuse_n
             w.wrong_dimension,
             w.bad_tag,
             w.unknown_sender,
+            w.unknown_key_id,
+            w.retired_key,
             w.replayed,
             w.non_finite,
             w.not_positive_definite,

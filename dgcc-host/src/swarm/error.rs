@@ -40,6 +40,17 @@ pub enum SwarmError {
         /// The wire's error.
         reason: String,
     },
+    /// A node's key table or signer refused a key operation (install,
+    /// rotation, retirement).
+    #[error("uav {uav}: key {what}: {source}")]
+    Key {
+        /// The node's UAV id.
+        uav: usize,
+        /// The operation: "install", "rotation" or "retirement".
+        what: &'static str,
+        /// What the wire said.
+        source: dgcc_core::wire::KeyError,
+    },
     /// A node or the air stopped, panicked or lost its channel.
     #[error("a swarm thread stopped: {0}")]
     Thread(String),

@@ -5,14 +5,18 @@
 use std::sync::mpsc;
 use std::time::Instant;
 
-use dgcc_core::UpdateOutcome;
-use dgcc_core::wire::{self, Auth, Key, Receiver, Signer, WireScalar};
+use dgcc_core::wire::{
+    self, Auth, Key, KeyError, KeyTable, KeyedReceiver, Receiver, Signer, WireDrops, WireError,
+    WireScalar,
+};
+use dgcc_core::{Message, UpdateOutcome};
 
 use super::air::{Down, Up, air};
+use super::config::member_key;
 use super::output::estimate_row;
 use super::plan::{Plan, Rows};
 use super::stats::count_fusion;
-use super::{EstimateRow, NodeStats, SwarmConfig, SwarmError, SwarmOutput, Timing};
+use super::{EstimateRow, KeyMode, NodeStats, SwarmConfig, SwarmError, SwarmOutput, Timing};
 use crate::dispatch::HostNode;
 use crate::engine::ProcessedEpoch;
 
@@ -37,16 +41,99 @@ struct NodeResult {
     timing: Timing,
 }
 
-/// Node `id`'s key: the swarm key (every byte XORed with 0xA5 for a
-/// wrong-key node); `None` when frames are not signed.
-fn node_key(cfg: &SwarmConfig, id: usize) -> Option<Key> {
-    cfg.key.map(|mut k| {
-        if cfg.wrong_key.contains(&id) {
-            for b in k.iter_mut() {
-                *b ^= 0xA5;
+/// A node's receiving end: one swarm key (or none), or a table of
+/// per-member keys (per-sender keys, or any key rotation).
+enum Rx<const L: usize> {
+    Shared(Receiver<L>),
+    Table(KeyedReceiver<L, 2>),
+}
+
+impl<const L: usize> Rx<L> {
+    fn receive<T: WireScalar, const N: usize>(
+        &mut self,
+        frame: &[u8],
+    ) -> Result<Message<T, N>, WireError> {
+        match self {
+            Rx::Shared(r) => r.receive(frame),
+            Rx::Table(r) => r.receive(frame),
+        }
+    }
+
+    fn drops(&self) -> WireDrops {
+        match self {
+            Rx::Shared(r) => *r.drops(),
+            Rx::Table(r) => *r.drops(),
+        }
+    }
+
+    fn accepted(&self) -> u32 {
+        match self {
+            Rx::Shared(r) => r.accepted(),
+            Rx::Table(r) => r.accepted(),
+        }
+    }
+
+    /// Retires key id 0 of every member (no-op without a table).
+    fn retire_first_keys(&mut self) -> Result<(), KeyError> {
+        if let Rx::Table(r) = self {
+            for s in 0..L {
+                r.keys_mut().retire(s as u8, 0)?;
             }
         }
-        Key::new(&k)
+        Ok(())
+    }
+}
+
+/// What node `id` signs and verifies with, built before its thread starts.
+struct NodeKeys<const L: usize> {
+    rx: Rx<L>,
+    /// Its signer, if frames are signed.
+    signer: Option<Signer>,
+    /// Its key id 1, to rotate to at [`SwarmConfig::rotate_at`].
+    next: Option<Key>,
+}
+
+/// Node `id`'s keys. Its master is the configured key (every byte XORed
+/// with 0xA5 for a wrong-key node); it signs with its key id 0 of
+/// [`member_key`] and, with per-sender keys or a rotation, verifies with a
+/// table holding every member's key 0 (and key 1 when rotating).
+fn node_keys<const L: usize>(cfg: &SwarmConfig, id: usize) -> Result<NodeKeys<L>, SwarmError> {
+    let Some(mut master) = cfg.key else {
+        return Ok(NodeKeys {
+            rx: Rx::Shared(Receiver::new()),
+            signer: None,
+            next: None,
+        });
+    };
+    if cfg.wrong_key.contains(&id) {
+        for b in master.iter_mut() {
+            *b ^= 0xA5;
+        }
+    }
+    let key =
+        |member: usize, key_id| Key::new(&member_key(&master, cfg.keys, member as u8, key_id));
+    let rotating = cfg.rotate_at.is_some();
+    let rx = if cfg.keys == KeyMode::Swarm && !rotating {
+        Rx::Shared(Receiver::with_key(key(0, 0)))
+    } else {
+        let mut table = KeyTable::new();
+        for member in 0..L {
+            for key_id in 0..=u8::from(rotating) {
+                table
+                    .install(member as u8, key_id, key(member, key_id))
+                    .map_err(|source| SwarmError::Key {
+                        uav: id,
+                        what: "install",
+                        source,
+                    })?;
+            }
+        }
+        Rx::Table(Receiver::with_keys(table))
+    };
+    Ok(NodeKeys {
+        rx,
+        signer: Some(Signer::new(key(id, 0), 1)),
+        next: rotating.then(|| key(id, 1)),
     })
 }
 
@@ -56,7 +143,8 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
     mut node: HostNode<T, L, N, M>,
     epochs: Vec<ProcessedEpoch>,
     rows: Rows<T>,
-    key: Option<Key>,
+    keys: NodeKeys<L>,
+    cfg: &SwarmConfig,
     up: mpsc::Sender<Up>,
     down: mpsc::Receiver<Down>,
 ) -> Result<NodeResult, SwarmError> {
@@ -64,16 +152,25 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         up: up.clone(),
         done: false,
     };
-    let auth = if key.is_some() {
+    let NodeKeys {
+        rx: mut receiver,
+        mut signer,
+        mut next,
+    } = keys;
+    let auth = if signer.is_some() {
         Auth::HmacSha256
     } else {
         Auth::None
     };
-    let mut receiver: Receiver<L> = match &key {
-        Some(k) => Receiver::with_key(k.clone()),
-        None => Receiver::new(),
-    };
-    let mut signer = key.map(|k| Signer::new(k, 1));
+    // Impostor: its frames claim another member's id.
+    let claim = cfg
+        .impersonate
+        .iter()
+        .find(|&&(c, _)| c == id)
+        .map(|&(_, v)| v as u8);
+    let rotate_at = cfg.rotate_at;
+    let retire_at = rotate_at.map(|r| r.saturating_add(cfg.retire_after));
+    let mut retired = false;
     let mut buf = vec![0u8; wire::max_frame_len(T::BYTES, N, auth)];
     let mut stats = NodeStats {
         uav: id,
@@ -91,6 +188,27 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
             epoch,
             source,
         };
+        // Key management, outside the timed phases: switch to key 1, retire
+        // every member's key 0.
+        if rotate_at.is_some_and(|r| epoch >= r)
+            && let (Some(s), Some(k)) = (&mut signer, next.take())
+        {
+            s.rotate(k, 1).map_err(|source| SwarmError::Key {
+                uav: id,
+                what: "rotation",
+                source,
+            })?;
+        }
+        if !retired && retire_at.is_some_and(|r| epoch >= r) {
+            receiver
+                .retire_first_keys()
+                .map_err(|source| SwarmError::Key {
+                    uav: id,
+                    what: "retirement",
+                    source,
+                })?;
+            retired = true;
+        }
         // Phase 1: predict, update, message, frame.
         let t0 = Instant::now();
         node.predict(epoch, T::lit(t_s)).map_err(filter)?;
@@ -100,9 +218,17 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         let frame = match &own {
             None => None,
             Some(m) => {
+                let forged;
+                let sent = match claim {
+                    Some(v) => {
+                        forged = Message { sender: v, ..*m };
+                        &forged
+                    }
+                    None => m,
+                };
                 let len = match &mut signer {
-                    Some(s) => s.encode(m, &mut buf),
-                    None => wire::encode(m, &mut buf),
+                    Some(s) => s.encode(sent, &mut buf),
+                    None => wire::encode(sent, &mut buf),
                 }
                 .map_err(|e| SwarmError::Encode {
                     uav: id,
@@ -153,7 +279,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         count_fusion(&mut stats, id, &fused);
         estimates.push(row);
     }
-    stats.wire = *receiver.drops();
+    stats.wire = receiver.drops();
     stats.accepted = receiver.accepted();
     guard.done = true;
     Ok(NodeResult {
@@ -173,13 +299,13 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
     let mut inputs = Vec::with_capacity(L);
     for id in 0..L {
         let node = plan.node::<T, L, N, M>(id, cfg.algorithm)?;
-        inputs.push((node, plan.rows::<T>(id), node_key(cfg, id)));
+        inputs.push((node, plan.rows::<T>(id), node_keys::<L>(cfg, id)?));
     }
     std::thread::scope(|s| {
         let (up_tx, up_rx) = mpsc::channel();
         let mut downs = Vec::with_capacity(L);
         let mut handles = Vec::with_capacity(L);
-        for (id, (node, rows, key)) in inputs.into_iter().enumerate() {
+        for (id, (node, rows, keys)) in inputs.into_iter().enumerate() {
             let (down_tx, down_rx) = mpsc::channel();
             downs.push(down_tx);
             let up = up_tx.clone();
@@ -188,7 +314,7 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
                 .name(format!("uav{id}"))
                 .stack_size(8 << 20)
                 .spawn_scoped(s, move || {
-                    node_thread::<T, L, N, M>(id, node, epochs, rows, key, up, down_rx)
+                    node_thread::<T, L, N, M>(id, node, epochs, rows, keys, cfg, up, down_rx)
                 })
                 .map_err(|e| SwarmError::Thread(e.to_string()))?;
             handles.push(h);

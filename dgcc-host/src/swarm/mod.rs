@@ -2,7 +2,9 @@
 //!
 //! [`run_swarm`] runs a dataset's swarm with one [`HostNode`] per UAV, each
 //! on its own thread with its own rows, its own [`wire::Receiver`] and (when
-//! frames are signed) its own [`wire::Signer`]. Nodes share no state: the
+//! frames are signed) its own [`wire::Signer`]: one swarm key, or per-member
+//! keys in a [`wire::KeyTable`] ([`KeyMode::PerSender`]), optionally rotated
+//! in flight ([`SwarmConfig::rotate_at`]). Nodes share no state: the
 //! only thing that passes between them is bytes. A further thread, the
 //! *air*, plays the radio medium and the epoch clock. Per processed epoch
 //! (spec §6a):
@@ -55,6 +57,7 @@
 //! [`HostNode`]: crate::dispatch::HostNode
 //! [`wire::Receiver`]: dgcc_core::wire::Receiver
 //! [`wire::Signer`]: dgcc_core::wire::Signer
+//! [`wire::KeyTable`]: dgcc_core::wire::KeyTable
 //! [`wire::encode`]: dgcc_core::wire::encode
 //! [`wire::Signer::encode`]: dgcc_core::wire::Signer::encode
 //! [`wire::WireError::Stale`]: dgcc_core::wire::WireError::Stale
@@ -82,7 +85,7 @@ use crate::engine::EngineError;
 
 pub use accuracy::rms3d_per_uav;
 pub use cli::{Scalar, SwarmArgs, drops_table, run_cli, timing_table};
-pub use config::SwarmConfig;
+pub use config::{KeyMode, SwarmConfig, member_key};
 pub use csv::{drops_csv, estimates_csv};
 pub use error::SwarmError;
 use framed::framed;
