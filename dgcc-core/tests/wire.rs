@@ -331,6 +331,37 @@ fn round_trip_bit_exact_f32_f64() {
     check::<f64>();
 }
 
+/// Unsigned frames are byte for byte those of the encoder before signed
+/// frames had key ids (FNV-1a 64 of whole frames, computed with commit
+/// 3e3f2f0's encoder and test messages).
+#[test]
+fn unsigned_frames_are_unchanged() {
+    let fnv = |b: &[u8]| {
+        b.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &x| {
+            (h ^ u64::from(x)).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+    };
+    for (f, len, hash) in [
+        (
+            frame(&message::<f32, 18>(1, 300, 11)),
+            772,
+            0xf480_42d1_9dd6_1566,
+        ),
+        (
+            frame(&message::<f64, 18>(2, 7, 5)),
+            1535,
+            0x078f_9f1e_1d9d_597b,
+        ),
+        (
+            frame(&message::<f32, 6>(0, u32::MAX, 3)),
+            126,
+            0xa51e_fc3e_9655_fc59,
+        ),
+    ] {
+        assert_eq!((f.len(), fnv(&f)), (len, hash));
+    }
+}
+
 #[test]
 fn round_trip_special_values_and_zeros() {
     // Bit patterns survive even where the content check would refuse them:
