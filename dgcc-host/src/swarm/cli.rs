@@ -6,8 +6,8 @@ use std::time::Duration;
 use dgcc_core::Algorithm;
 
 use super::{
-    KeyMode, LinkModel, NodeStats, SwarmConfig, SwarmError, SwarmOutput, TimingSummary, drops_csv,
-    estimates_csv, rms3d_per_uav, run_swarm,
+    Coarse, KeyMode, LinkModel, MemberEvent, NodeStats, SwarmConfig, SwarmError, SwarmOutput,
+    TimingSummary, drops_csv, estimates_csv, rms3d_per_uav, run_swarm,
 };
 use crate::dataset::read_dataset;
 
@@ -75,6 +75,18 @@ pub struct SwarmArgs {
     /// message under the victim's id, signed with its own key.
     #[arg(long, value_delimiter = ',', value_parser = parse_pair)]
     pub impersonate: Vec<(usize, usize)>,
+    /// Membership changes (comma separated or repeated): join:UAV@EPOCH
+    /// (absent before, coarse start at it), leave:UAV@EPOCH (absent from
+    /// it on), restart:UAV@EPOCH (memory lost, replay state persisted),
+    /// reboot:UAV@EPOCH (both lost). Needs truth.csv.
+    #[arg(long = "event", value_delimiter = ',', value_parser = MemberEvent::parse)]
+    pub events: Vec<MemberEvent>,
+    /// Position error of a coarse start (per axis, one sigma), m.
+    #[arg(long, default_value_t = 100.0)]
+    pub coarse_pos_std: f64,
+    /// Velocity error of a coarse start (per axis, one sigma), m/s.
+    #[arg(long, default_value_t = 10.0)]
+    pub coarse_vel_std: f64,
     /// Write estimates.csv, drops.csv and timing.csv into this directory.
     #[arg(long, short)]
     pub out: Option<PathBuf>,
@@ -128,6 +140,12 @@ impl SwarmArgs {
             retire_after: self.retire_after,
             wrong_key: self.wrong_key.clone(),
             impersonate: self.impersonate.clone(),
+            events: self.events.clone(),
+            coarse: Coarse {
+                pos_std_m: self.coarse_pos_std,
+                vel_std_m_s: self.coarse_vel_std,
+                seed: self.seed,
+            },
         })
     }
 }
@@ -275,8 +293,9 @@ pub fn run_cli(args: &SwarmArgs) -> Result<(), SwarmError> {
         write(dir, "drops.csv", &drops_csv(&out.nodes))?;
         let mut t = String::from("uav,epoch,time_us\n");
         for tm in &out.timing {
-            for (k, d) in tm.samples.iter().enumerate() {
-                let epoch = out.estimates[k * out.nodes.len() + tm.uav].epoch;
+            // A node has one sample per epoch it was present, as its estimates.
+            let epochs = out.estimates.iter().filter(|e| e.uav == tm.uav);
+            for (d, epoch) in tm.samples.iter().zip(epochs.map(|e| e.epoch)) {
                 t.push_str(&format!(
                     "{},{},{:.3}\n",
                     tm.uav,

@@ -5,7 +5,7 @@ use dgcc_core::Algorithm;
 use dgcc_core::wire::{self, KeyId};
 use sha2::{Digest, Sha256};
 
-use super::{LinkModel, SwarmError};
+use super::{Coarse, LinkModel, MemberEvent, SwarmError};
 use crate::dataset::Dataset;
 
 /// Whose key signs a frame (with [`SwarmConfig::key`]).
@@ -53,6 +53,11 @@ pub struct SwarmConfig {
     /// (a compromised member). With one swarm key its frames pass as the
     /// victim's; with per-sender keys they are refused as bad tags.
     pub impersonate: Vec<(usize, usize)>,
+    /// Membership changes during the run: joins, leaves, restarts
+    /// (`super::membership`).
+    pub events: Vec<MemberEvent>,
+    /// The coarse start of a node that joins or restarts.
+    pub coarse: Coarse,
 }
 
 impl Default for SwarmConfig {
@@ -66,6 +71,8 @@ impl Default for SwarmConfig {
             retire_after: 3,
             wrong_key: Vec::new(),
             impersonate: Vec::new(),
+            events: Vec::new(),
+            coarse: Coarse::default(),
         }
     }
 }

@@ -13,6 +13,7 @@ use dgcc_core::{Message, UpdateOutcome};
 
 use super::air::{Down, Up, air};
 use super::config::member_key;
+use super::membership::Schedule;
 use super::output::estimate_row;
 use super::plan::{Plan, Rows};
 use super::stats::count_fusion;
@@ -36,7 +37,8 @@ impl Drop for FailGuard {
 
 /// What a node thread hands back when the run ends.
 struct NodeResult {
-    estimates: Vec<EstimateRow>,
+    /// Per slot; `None` while the node is absent.
+    estimates: Vec<Option<EstimateRow>>,
     stats: NodeStats,
     timing: Timing,
 }
@@ -73,6 +75,20 @@ impl<const L: usize> Rx<L> {
         }
     }
 
+    fn last_counter(&self, sender: u8) -> Option<u64> {
+        match self {
+            Rx::Shared(r) => r.last_counter(sender),
+            Rx::Table(r) => r.last_counter(sender),
+        }
+    }
+
+    fn set_counter_floor(&mut self, sender: u8, floor: u64) {
+        match self {
+            Rx::Shared(r) => r.set_counter_floor(sender, floor),
+            Rx::Table(r) => r.set_counter_floor(sender, floor),
+        }
+    }
+
     /// Retires key id 0 of every member (no-op without a table).
     fn retire_first_keys(&mut self) -> Result<(), KeyError> {
         if let Rx::Table(r) = self {
@@ -95,9 +111,14 @@ struct NodeKeys<const L: usize> {
 
 /// Node `id`'s keys. Its master is the configured key (every byte XORed
 /// with 0xA5 for a wrong-key node); it signs with its key id 0 of
-/// [`member_key`] and, with per-sender keys or a rotation, verifies with a
-/// table holding every member's key 0 (and key 1 when rotating).
-fn node_keys<const L: usize>(cfg: &SwarmConfig, id: usize) -> Result<NodeKeys<L>, SwarmError> {
+/// [`member_key`] from counter `first_counter` and, with per-sender keys
+/// or a rotation, verifies with a table holding every member's key 0 (and
+/// key 1 when rotating).
+fn node_keys<const L: usize>(
+    cfg: &SwarmConfig,
+    id: usize,
+    first_counter: u64,
+) -> Result<NodeKeys<L>, SwarmError> {
     let Some(mut master) = cfg.key else {
         return Ok(NodeKeys {
             rx: Rx::Shared(Receiver::new()),
@@ -132,32 +153,63 @@ fn node_keys<const L: usize>(cfg: &SwarmConfig, id: usize) -> Result<NodeKeys<L>
     };
     Ok(NodeKeys {
         rx,
-        signer: Some(Signer::new(key(id, 0), 1)),
+        signer: Some(Signer::new(key(id, 0), first_counter)),
         next: rotating.then(|| key(id, 1)),
     })
 }
 
+/// What a node thread works with besides its own filter, rows and keys.
+struct Shared<'a> {
+    plan: &'a Plan,
+    cfg: &'a SwarmConfig,
+    schedule: &'a Schedule,
+}
+
+/// Node `id`'s keys after a restart: new ones, with the replay state of
+/// `old` carried over when it `persisted` (the signer resumes above its
+/// counter, the receiver restores its floors; `super::membership`).
+fn restarted_keys<const L: usize>(
+    cfg: &SwarmConfig,
+    id: usize,
+    old: &NodeKeys<L>,
+    persisted: bool,
+) -> Result<NodeKeys<L>, SwarmError> {
+    if !persisted {
+        return node_keys(cfg, id, 1);
+    }
+    let next = old.signer.as_ref().map_or(1, Signer::next_counter);
+    let mut keys = node_keys(cfg, id, Schedule::resume_counter(next))?;
+    for s in 0..L {
+        if let Some(last) = old.rx.last_counter(s as u8) {
+            keys.rx
+                .set_counter_floor(s as u8, Schedule::restored_floor(last));
+        }
+    }
+    Ok(keys)
+}
+
 /// One node's thread: its filter, its receiver, its signer, its rows.
+#[allow(clippy::too_many_arguments)]
 fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
     id: usize,
     mut node: HostNode<T, L, N, M>,
     epochs: Vec<ProcessedEpoch>,
     rows: Rows<T>,
-    keys: NodeKeys<L>,
-    cfg: &SwarmConfig,
+    mut keys: NodeKeys<L>,
+    shared: Shared<'_>,
     up: mpsc::Sender<Up>,
     down: mpsc::Receiver<Down>,
 ) -> Result<NodeResult, SwarmError> {
+    let Shared {
+        plan,
+        cfg,
+        schedule,
+    } = shared;
     let mut guard = FailGuard {
         up: up.clone(),
         done: false,
     };
-    let NodeKeys {
-        rx: mut receiver,
-        mut signer,
-        mut next,
-    } = keys;
-    let auth = if signer.is_some() {
+    let auth = if keys.signer.is_some() {
         Auth::HmacSha256
     } else {
         Auth::None
@@ -182,16 +234,49 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         samples: Vec::with_capacity(epochs.len()),
     };
     let mut messages = Vec::with_capacity(2 * L);
+    // Receiver drops and acceptances of the nodes before a restart.
+    let mut wire_before = WireDrops::ZERO;
+    let mut accepted_before = 0u32;
     for (slot, &ProcessedEpoch { epoch, t_s }) in epochs.iter().enumerate() {
         let filter = |source| SwarmError::Filter {
             uav: id,
             epoch,
             source,
         };
+        // Membership: a (re)start from the coarse start, an absent slot.
+        if let Some(start) = schedule.start(id, slot) {
+            let c = schedule.coarse;
+            let sigma = Some((c.pos_std_m, c.vel_std_m_s));
+            node = plan.node_from(id, cfg, slot, &start.states, sigma)?;
+            if let Some(persisted) = start.restart {
+                let new = restarted_keys::<L>(cfg, id, &keys, persisted)?;
+                wire_before = add_drops(&wire_before, &keys.rx.drops());
+                accepted_before = accepted_before.saturating_add(keys.rx.accepted());
+                keys = new;
+                retired = false;
+            }
+        }
+        if !schedule.present(id, slot) {
+            up.send(Up::Frame {
+                slot,
+                sender: id,
+                frame: None,
+            })
+            .map_err(|_| SwarmError::Thread(format!("uav {id}: the air is gone")))?;
+            down.recv()
+                .map_err(|_| SwarmError::Thread(format!("uav {id}: the air is gone")))?;
+            estimates.push(None);
+            continue;
+        }
+        let NodeKeys {
+            rx: receiver,
+            signer,
+            next,
+        } = &mut keys;
         // Key management, outside the timed phases: switch to key 1, retire
         // every member's key 0.
         if rotate_at.is_some_and(|r| epoch >= r)
-            && let (Some(s), Some(k)) = (&mut signer, next.take())
+            && let (Some(s), Some(k)) = (signer.as_mut(), next.take())
         {
             s.rotate(k, 1).map_err(|source| SwarmError::Key {
                 uav: id,
@@ -226,7 +311,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
                     }
                     None => m,
                 };
-                let len = match &mut signer {
+                let len = match signer {
                     Some(s) => s.encode(sent, &mut buf),
                     None => wire::encode(sent, &mut buf),
                 }
@@ -277,10 +362,10 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         let row = estimate_row(&node, epoch, t_s, &update);
         timing.samples.push(phase1 + t1.elapsed());
         count_fusion(&mut stats, id, &fused);
-        estimates.push(row);
+        estimates.push(Some(row));
     }
-    stats.wire = receiver.drops();
-    stats.accepted = receiver.accepted();
+    stats.wire = add_drops(&wire_before, &keys.rx.drops());
+    stats.accepted = accepted_before.saturating_add(keys.rx.accepted());
     guard.done = true;
     Ok(NodeResult {
         estimates,
@@ -294,12 +379,17 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
 pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const M: usize>(
     plan: &Plan,
     cfg: &SwarmConfig,
+    schedule: &Schedule,
 ) -> Result<SwarmOutput, SwarmError> {
     // Everything a node gets is built before its thread starts and moved in.
     let mut inputs = Vec::with_capacity(L);
     for id in 0..L {
-        let node = plan.node::<T, L, N, M>(id, cfg.algorithm)?;
-        inputs.push((node, plan.rows::<T>(id), node_keys::<L>(cfg, id)?));
+        let node = plan.node::<T, L, N, M>(id, cfg)?;
+        inputs.push((
+            node,
+            plan.rows::<T>(id, schedule),
+            node_keys::<L>(cfg, id, 1)?,
+        ));
     }
     std::thread::scope(|s| {
         let (up_tx, up_rx) = mpsc::channel();
@@ -314,7 +404,12 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
                 .name(format!("uav{id}"))
                 .stack_size(8 << 20)
                 .spawn_scoped(s, move || {
-                    node_thread::<T, L, N, M>(id, node, epochs, rows, keys, cfg, up, down_rx)
+                    let shared = Shared {
+                        plan,
+                        cfg,
+                        schedule,
+                    };
+                    node_thread::<T, L, N, M>(id, node, epochs, rows, keys, shared, up, down_rx)
                 })
                 .map_err(|e| SwarmError::Thread(e.to_string()))?;
             handles.push(h);
@@ -355,7 +450,7 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
         out.estimates.reserve(n * L);
         for slot in 0..n {
             for r in &results {
-                out.estimates.push(r.estimates[slot]);
+                out.estimates.extend(r.estimates[slot]);
             }
         }
         for (r, c) in results.into_iter().zip(counts) {
@@ -366,4 +461,25 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
         }
         Ok(out)
     })
+}
+
+/// The sum of two drop counts, reason by reason (saturating).
+fn add_drops(a: &WireDrops, b: &WireDrops) -> WireDrops {
+    WireDrops {
+        bad_framing: a.bad_framing.saturating_add(b.bad_framing),
+        bad_crc: a.bad_crc.saturating_add(b.bad_crc),
+        wrong_format: a.wrong_format.saturating_add(b.wrong_format),
+        wrong_dimension: a.wrong_dimension.saturating_add(b.wrong_dimension),
+        bad_tag: a.bad_tag.saturating_add(b.bad_tag),
+        unknown_sender: a.unknown_sender.saturating_add(b.unknown_sender),
+        unknown_key_id: a.unknown_key_id.saturating_add(b.unknown_key_id),
+        retired_key: a.retired_key.saturating_add(b.retired_key),
+        replayed: a.replayed.saturating_add(b.replayed),
+        non_finite: a.non_finite.saturating_add(b.non_finite),
+        not_positive_definite: a
+            .not_positive_definite
+            .saturating_add(b.not_positive_definite),
+        stale: a.stale.saturating_add(b.stale),
+        duplicate: a.duplicate.saturating_add(b.duplicate),
+    }
 }

@@ -41,6 +41,11 @@
 //! messages passed as values; with [`LinkModel::perfect`] the framed swarm
 //! reproduces it bit for bit (the wire round-trips a message exactly).
 //!
+//! Membership can change during a run ([`MemberEvent`], `membership`):
+//! a UAV joins from a coarse start, leaves, or restarts with or without
+//! its persisted replay state; an absent UAV has no rows, sends nothing,
+//! is ranged by nobody and reports no estimate.
+//!
 //! Each node times its own work per epoch (predict to message and frame,
 //! then decode to estimate; the waits on the air excluded) with
 //! [`std::time::Instant`] ([`Timing`]).
@@ -49,7 +54,7 @@
 //! [`crate::engine::Prepared`] and [`crate::engine::Start`]), `config`
 //! ([`SwarmConfig`]), `error` ([`SwarmError`]), `memory` (the in-memory
 //! path), `framed` (the node threads), `air` (the simulated medium and
-//! clock), [`link`] (the link model), `stats` ([`NodeStats`],
+//! clock), `membership` (joins, leaves, restarts), [`link`] (the link model), `stats` ([`NodeStats`],
 //! [`LinkCounts`]), `timing` ([`Timing`]), `output` ([`EstimateRow`],
 //! [`SwarmOutput`]), `csv` (`estimates.csv`, `drops.csv`), `accuracy`
 //! ([`rms3d_per_uav`]), `cli` (`dgcc swarm`).
@@ -71,6 +76,7 @@ mod csv;
 mod error;
 mod framed;
 pub mod link;
+mod membership;
 mod memory;
 mod output;
 mod plan;
@@ -90,6 +96,8 @@ pub use csv::{drops_csv, estimates_csv};
 pub use error::SwarmError;
 use framed::framed;
 pub use link::{Fate, LinkModel};
+use membership::Schedule;
+pub use membership::{COUNTER_BLOCK, Coarse, MemberEvent};
 use memory::memory;
 pub use output::{EstimateRow, SwarmOutput};
 use plan::Plan;
@@ -103,8 +111,9 @@ pub fn run_swarm<T: WireScalar + Send>(
 ) -> Result<SwarmOutput, SwarmError> {
     config::check(ds, cfg)?;
     let plan = Plan::new(ds)?;
+    let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
-    dispatch_uavs!(uavs, T, framed(&plan, cfg); else Err(EngineError::Uavs(uavs).into()))
+    dispatch_uavs!(uavs, T, framed(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
 }
 
 /// The reference path: the nodes of [`run_swarm`] in one thread, messages
@@ -116,6 +125,7 @@ pub fn run_in_memory<T: WireScalar + Send>(
 ) -> Result<SwarmOutput, SwarmError> {
     config::check(ds, cfg)?;
     let plan = Plan::new(ds)?;
+    let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
-    dispatch_uavs!(uavs, T, memory(&plan, cfg); else Err(EngineError::Uavs(uavs).into()))
+    dispatch_uavs!(uavs, T, memory(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
 }

@@ -6,13 +6,14 @@
 //! same way, so a perfect-link swarm and [`crate::engine::run`] process the
 //! same epochs with the same rows.
 
-use dgcc_core::{Algorithm, Kinematic, Params, Real, Site, UbRange, UuRange};
+use dgcc_core::{Kinematic, Params, Real, Site, UbRange, UuRange};
 
 use crate::dataset::Dataset;
 use crate::dispatch::{HostNode, STATIONS};
 use crate::engine::{EngineError, Prepared, ProcessedEpoch, Start};
 
-use super::SwarmError;
+use super::membership::Schedule;
+use super::{SwarmConfig, SwarmError};
 
 /// One node's rows in its own scalar type: per processed epoch of the plan,
 /// its U-U and U-B ranges (metres; peers ascending, stations as ascending
@@ -63,12 +64,23 @@ impl Plan {
         &self.prep.epochs[self.first..]
     }
 
-    /// UAV `uav`'s rows of every processed epoch, in scalar type `T`.
-    pub fn rows<T: Real>(&self, uav: usize) -> Rows<T> {
+    /// UAV `uav`'s rows of every processed epoch, in scalar type `T`, as
+    /// the membership `schedule` leaves them: none while `uav` is absent,
+    /// and no U-U row to a peer that is absent.
+    pub fn rows<T: Real>(&self, uav: usize, schedule: &Schedule) -> Rows<T> {
         (self.first..self.prep.epochs.len())
-            .map(|e| {
+            .enumerate()
+            .map(|(slot, e)| {
+                if !schedule.present(uav, slot) {
+                    return (Vec::new(), Vec::new());
+                }
                 (
-                    self.prep.uu(e, uav).iter().map(UuRange::cast).collect(),
+                    self.prep
+                        .uu(e, uav)
+                        .iter()
+                        .filter(|r| schedule.present(r.peer, slot))
+                        .map(UuRange::cast)
+                        .collect(),
                     self.prep.ub(e, uav).iter().map(UbRange::cast).collect(),
                 )
             })
@@ -80,11 +92,25 @@ impl Plan {
     pub fn node<T: Real, const L: usize, const N: usize, const M: usize>(
         &self,
         id: usize,
-        algorithm: Algorithm,
+        cfg: &SwarmConfig,
+    ) -> Result<HostNode<T, L, N, M>, SwarmError> {
+        self.node_from(id, cfg, 0, &self.start.states, None)
+    }
+
+    /// Node `id`'s filter (re)started at `slot` from `states` (everyone's),
+    /// with the initial deviations `(sigma_p0 m, sigma_v0 m/s)` of `sigma`
+    /// (the defaults when `None`).
+    pub fn node_from<T: Real, const L: usize, const N: usize, const M: usize>(
+        &self,
+        id: usize,
+        cfg: &SwarmConfig,
+        slot: usize,
+        states: &[Kinematic<f64>],
+        sigma: Option<(f64, f64)>,
     ) -> Result<HostNode<T, L, N, M>, SwarmError> {
         let err = |source| SwarmError::Filter {
             uav: id,
-            epoch: self.epochs()[0].epoch,
+            epoch: self.epochs()[slot.min(self.epochs().len() - 1)].epoch,
             source,
         };
         let stations: Vec<[T; 3]> = self
@@ -95,19 +121,21 @@ impl Plan {
             .map(|p| p.map(T::lit))
             .collect();
         let site = Site::<T, STATIONS>::new(&stations, self.prep.site.reference()).map_err(err)?;
-        let start: Vec<Kinematic<T>> = self
-            .start
-            .states
+        let start: Vec<Kinematic<T>> = states
             .iter()
             .map(|k| Kinematic {
                 pos: k.pos.map(T::lit),
                 vel: k.vel.map(T::lit),
             })
             .collect();
-        let params = Params::<T> {
+        let mut params = Params::<T> {
             rate_hz: T::lit(self.rate_hz),
             ..Params::default()
         };
-        HostNode::<T, L, N, M>::new(id, algorithm, params, site, &start).map_err(err)
+        if let Some((p0, v0)) = sigma {
+            params.sigma_p0 = T::lit(p0);
+            params.sigma_v0 = T::lit(v0);
+        }
+        HostNode::<T, L, N, M>::new(id, cfg.algorithm, params, site, &start).map_err(err)
     }
 }
