@@ -7,7 +7,9 @@
 //! replay with its Monte Carlo redraw of the U-U rows ([`replay`]), and what
 //! a dataset lets the filters see per UAV-epoch ([`visibility`]); the
 //! barometric height rows of `alt.csv` ([`baro`]) and the true positions
-//! between epochs for time-tagged ranges ([`track`]).
+//! between epochs for time-tagged ranges ([`track`]); swarms of up to 32
+//! UAVs in a formation or a search pattern, with their U-U link rule
+//! ([`fleet`]).
 //!
 //! Every random draw is addressed by `(seed, run, stream, epoch, uav, link)`
 //! ([`rng`]), so a run is reproducible, independent of thread count, and run
@@ -16,6 +18,7 @@
 pub mod baro;
 pub mod families;
 pub mod fault;
+pub mod fleet;
 pub mod periods;
 pub mod replay;
 pub mod rng;
@@ -34,11 +37,12 @@ mod aids_tests;
 
 pub use baro::{BaroModel, alt_rows};
 pub use families::*;
+pub use fleet::{MAX_SWARM_UAVS, Pattern, UuLinks};
 pub use periods::{POST_CONVERGENCE_EPOCH, periods};
 pub use rows::{initial_estimate, ub_rows, uu_rows};
 pub use scenario::{
     FRAME, FaultModel, LOWALT_DROP_M, Scenario, SimConfig, Twin, simulate, simulate_on_truth,
-    simulate_with,
+    simulate_swarm, simulate_with,
 };
 
 /// Errors of the simulator's public API.
@@ -58,6 +62,9 @@ pub enum SimError {
         "unknown scenario {0:?} (expected exp1, exp2, exp3, exp4, exp1-faults, faults-ref, faults-multi, faults-nlos or lowalt)"
     )]
     UnknownScenario(String),
+    /// An unknown swarm pattern name.
+    #[error("unknown pattern {0:?} (expected formation or search)")]
+    UnknownPattern(String),
     /// An unknown route name.
     #[error("unknown route {0:?} (expected paper or east)")]
     UnknownRoute(String),

@@ -5,7 +5,10 @@
 //!   range plus N(0, `sigma_ub_m`^2) (2.0 m).
 //! * U-U: for every ordered pair (i, j), i != j, UAV i's own row
 //!   `uu(uav = i, peer = j)`: the true distance plus N(0, `sigma_uu_m`^2)
-//!   (1.5 m), its own draw (spec §9 \[choice\]).
+//!   (1.5 m), its own draw (spec §9 \[choice\]). With a link rule
+//!   ([`SimConfig::uu_links`], the swarms') only the pairs it selects at
+//!   the epoch, with the same draws (a row's noise does not depend on
+//!   which other rows exist).
 //!
 //! * Time tags ([`SimConfig::jitter_ms`] `J` > 0): each row is measured at
 //!   its own time `t_meas = t_s + J (2 v - 1)` ms, `v` uniform in [0, 1)
@@ -192,8 +195,9 @@ impl UuNoise {
 }
 
 /// The U-U rows of `scenario` for truth laid out by [`generate`]:
-/// every ordered pair, sorted by (epoch, uav, peer); the faults of
-/// [`Scenario::faults`] as `cfg.twin` says.
+/// every ordered pair, or those [`SimConfig::uu_links`] selects at each
+/// epoch (from the true positions at the epoch, before loss), sorted by
+/// (epoch, uav, peer); the faults of [`Scenario::faults`] as `cfg.twin` says.
 pub fn uu_rows(
     cfg: &SimConfig,
     scenario: Scenario,
@@ -212,11 +216,21 @@ pub fn uu_rows(
     let mut loss = Draws::new(Domain::MonteCarlo, seed, run, Stream::UuLoss);
     let mut jitter = Jitter::new(cfg, truth, Stream::UuJitter, seed, run);
     let mut rows = Vec::with_capacity(truth.len() * uavs.saturating_sub(1));
+    let mut linked = vec![false; uavs * uavs];
     for epoch_rows in truth.chunks(uavs) {
+        if let Some(links) = &cfg.uu_links {
+            let pos: Vec<[f64; 3]> = epoch_rows.iter().map(|r| r.state.pos).collect();
+            linked.fill(false);
+            for (i, js) in links.neighbours(&pos).into_iter().enumerate() {
+                for j in js {
+                    linked[i * uavs + j] = true;
+                }
+            }
+        }
         for a in epoch_rows {
             for b in epoch_rows {
                 let (k, i, j) = (a.epoch, a.uav, b.uav);
-                if i == j {
+                if i == j || (cfg.uu_links.is_some() && !linked[i * uavs + j]) {
                     continue;
                 }
                 if scenario.has_loss() && loss.uniform(k, i, j) < cfg.loss_prob {

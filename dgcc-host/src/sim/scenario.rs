@@ -28,6 +28,7 @@ use crate::dataset::{
 
 use super::SimError;
 use super::baro::{BaroModel, alt_rows};
+use super::fleet::UuLinks;
 use super::periods::periods;
 use super::rows::{initial_estimate, truth_layout, ub_rows, uu_rows};
 use super::site::{paper_site, subset};
@@ -252,6 +253,10 @@ pub struct SimConfig {
     /// between the true positions at `t_meas` ([`super::track`]), and the
     /// dataset carries `t_meas_s` (format version 3).
     pub jitter_ms: f64,
+    /// The U-U link rule ([`UuLinks`]: range limit and K nearest, on the
+    /// true positions at the epoch); `None` (the default): every ordered
+    /// pair, as the paper's scenarios. The swarms of [`super::fleet`] use it.
+    pub uu_links: Option<UuLinks>,
 }
 
 impl Default for SimConfig {
@@ -268,6 +273,7 @@ impl Default for SimConfig {
             route: Route::Paper,
             baro: None,
             jitter_ms: 0.0,
+            uu_links: None,
         }
     }
 }
@@ -299,6 +305,9 @@ impl SimConfig {
         }
         if let Some(b) = &self.baro {
             b.check()?;
+        }
+        if let Some(l) = &self.uu_links {
+            l.check()?;
         }
         self.fault.check()
     }
@@ -378,5 +387,31 @@ pub fn simulate_on_truth(
         truth: Some(truth),
     };
     ds.meta.format_version = ds.lowest_format_version();
+    Ok(ds)
+}
+
+/// A swarm ([`super::fleet`]): `uavs` UAVs flying `pattern` for `epochs`
+/// epochs, with the site, loss, mask and faults of `scenario` (Exp. 1: six
+/// stations, no loss, no mask, no fault; a fault family's faults hit the
+/// rows that exist: a U-U fault only the links the rule selects) and the
+/// U-U link rule `cfg.uu_links` (`None`: every ordered pair). As
+/// [`simulate_on_truth`] on the swarm's truth, named
+/// `{scenario}-{pattern}-{uavs}` (e.g. `exp1-search-16`).
+///
+/// Errors: `uavs` outside `1..=MAX_SWARM_UAVS`, `epochs` outside
+/// `1..=MAX_EPOCHS`, a parameter out of its domain.
+pub fn simulate_swarm(
+    cfg: &SimConfig,
+    scenario: Scenario,
+    pattern: super::fleet::Pattern,
+    uavs: usize,
+    seed: u64,
+    run: u32,
+    epochs: u32,
+) -> Result<Dataset, SimError> {
+    cfg.check()?;
+    let truth = super::fleet::generate(pattern, uavs, epochs)?;
+    let mut ds = simulate_on_truth(cfg, scenario, truth, seed, run)?;
+    ds.meta.name = format!("{}-{}-{uavs}", scenario.name(), pattern.name());
     Ok(ds)
 }

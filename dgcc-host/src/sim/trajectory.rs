@@ -371,8 +371,8 @@ impl RoutePlan {
 
 /// One scheduled turn with a raised-cosine turn-rate profile.
 #[derive(Clone, Copy, Debug)]
-struct Turn {
-    start: f64,
+pub(crate) struct Turn {
+    pub(crate) start: f64,
     /// Signed peak turn rate, rad/s.
     rate: f64,
     ramp: f64,
@@ -380,7 +380,9 @@ struct Turn {
 }
 
 impl Turn {
-    fn new(start: f64, delta: f64, peak_rate: f64, ramp: f64) -> Self {
+    /// A turn of signed heading change `delta` (rad) from `start` (s) with
+    /// peak rate `peak_rate` (rad/s) and roll-in / roll-out `ramp` (s).
+    pub(crate) fn new(start: f64, delta: f64, peak_rate: f64, ramp: f64) -> Self {
         // Total heading change = rate * (ramp + hold).
         let (rate, hold) = if delta.abs() >= peak_rate * ramp {
             (peak_rate * delta.signum(), delta.abs() / peak_rate - ramp)
@@ -395,12 +397,13 @@ impl Turn {
         }
     }
 
-    fn end(&self) -> f64 {
+    /// When the turn ends (roll-out complete), seconds.
+    pub(crate) fn end(&self) -> f64 {
         self.start + 2.0 * self.ramp + self.hold
     }
 
     /// Heading change accumulated at time `t` (radians).
-    fn heading(&self, t: f64) -> f64 {
+    pub(crate) fn heading(&self, t: f64) -> f64 {
         let (r, h) = (self.ramp, self.hold);
         let u = t - self.start;
         let integral = if u <= 0.0 {
