@@ -28,6 +28,17 @@ pub enum EngineError {
     /// More UAVs than the host instantiates, or none.
     #[error("the dataset has {0} UAVs; this build runs 1..={MAX_UAVS}")]
     Uavs(usize),
+    /// More UAVs than the global-state mode serves: every UAV holds the
+    /// whole swarm's state, so its cost grows as L^3 and its messages as L^2
+    /// (issue 13); larger swarms are for the local-state mode.
+    #[error(
+        "the dataset has {uavs} UAVs; the global-state mode (the default) serves at most {MAX_UAVS}: \
+         run a larger swarm in the local-state mode, --mode local"
+    )]
+    GlobalModeUavs {
+        /// The dataset's UAV count.
+        uavs: usize,
+    },
     /// More stations than the host's station capacity.
     #[error("the site has {0} stations; this build runs at most {STATIONS}")]
     Stations(usize),
@@ -137,7 +148,10 @@ impl Prepared {
         time_tags: TimeTags,
     ) -> Result<Self, EngineError> {
         let uavs = ds.meta.uavs;
-        if uavs == 0 || uavs > MAX_UAVS {
+        if uavs > MAX_UAVS {
+            return Err(EngineError::GlobalModeUavs { uavs });
+        }
+        if uavs == 0 {
             return Err(EngineError::Uavs(uavs));
         }
         let n_st = ds.site.stations.len();
