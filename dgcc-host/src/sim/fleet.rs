@@ -22,8 +22,9 @@
 //!   `ceil(sqrt L)` abreast, each row staggered by half a spacing), at
 //!   4500 m (+- 15 m, common to the formation, plus a fixed offset of at most
 //!   20 m per aircraft), flying a racetrack over the network: legs of 150 s
-//!   (13.5 km) along 30 / 210 deg joined by 180 deg right turns, centred at
-//!   (-6, 3) km, inside the hull of BS0-BS3. Each aircraft's offset is
+//!   (13.5 km) along 21 / 201 deg (the paper route's search headings) joined
+//!   by 180 deg right turns, centred at (-10, 2) km, west of BS0 inside the
+//!   network. Each aircraft's offset is
 //!   perturbed by at most 30 m (a fixed low-discrepancy sequence), so no two
 //!   distances are tied and the K nearest are well defined. The geometry is
 //!   rigid: the neighbour sets do not change.
@@ -69,6 +70,8 @@ pub const SEARCH_PITCH_M: f64 = 1000.0;
 pub const FORMATION_ALT_M: f64 = 4500.0;
 /// Mean altitudes of the search's layers A and B, metres.
 pub const SEARCH_ALT_M: [f64; 2] = [4400.0, 4600.0];
+/// Heading of the formation's first leg, degrees clockwise from north.
+pub const FORMATION_HEADING_DEG: f64 = 21.0;
 /// Straight legs of both patterns, seconds.
 pub const LEG_S: f64 = 150.0;
 
@@ -311,9 +314,9 @@ pub fn generate(pattern: Pattern, uavs: usize, epochs: u32) -> Result<Vec<TruthR
     }
     let (schedule, crafts) = match pattern {
         Pattern::Formation => {
-            let h0 = 30f64.to_radians();
+            let h0 = FORMATION_HEADING_DEG.to_radians();
             let (along, right) = ([h0.sin(), h0.cos()], [h0.cos(), -h0.sin()]);
-            let centre = [-6000.0, 3000.0];
+            let centre = [-10000.0, 2000.0];
             let lead: [f64; 2] =
                 std::array::from_fn(|a| centre[a] - 0.5 * leg_m * along[a] - 0.5 * d * right[a]);
             let cols = (uavs as f64).sqrt().ceil() as usize;
@@ -336,7 +339,7 @@ pub fn generate(pattern: Pattern, uavs: usize, epochs: u32) -> Result<Vec<TruthR
                     }
                 })
                 .collect::<Vec<_>>();
-            (Schedule::new(30.0, 1.0, 1, t_end), crafts)
+            (Schedule::new(FORMATION_HEADING_DEG, 1.0, 1, t_end), crafts)
         }
         Pattern::Search => {
             const STRIPS: u64 = 3;
