@@ -39,7 +39,7 @@
 //!   at the north-west heading south, turning left where A turns right. The
 //!   two lines cross each other in the middle of every leg, so the K nearest
 //!   of every aircraft change over the flight; the layers are 200 m apart
-//!   vertically (at least 150 m with their +- 10 m profiles and offsets),
+//!   vertically (at least 140 m with their +- 10 m profiles and +- 20 m offsets),
 //!   the deconfliction of aircraft sharing a search area.
 //!
 //! Trajectories depend on neither seed nor run.
