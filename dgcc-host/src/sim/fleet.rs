@@ -131,7 +131,7 @@ impl FromStr for Pattern {
 /// `--uu-nearest`), on the true positions at the epoch: UAV `i` holds a
 /// row to peer `j` (`uu.csv` row `uav = i, peer = j`) when `j` is within
 /// `range_m` of `i` and among `i`'s `nearest` nearest peers within it
-/// (ties by the lower id). The rule is directed **[choice]**: every UAV
+/// (ties by the lower id). The rule is directed **\[choice\]**: every UAV
 /// has at most `nearest` U-U rows per epoch (the fixed neighbour capacity
 /// a filter needs), and `j` holds the copy `j -> i` only if `i` is among
 /// its own K nearest, so a link may have one copy or two.
