@@ -5,20 +5,19 @@
 use std::sync::mpsc;
 use std::time::Instant;
 
+use dgcc_core::Message;
 use dgcc_core::wire::{
     self, Auth, Key, KeyError, KeyTable, KeyedReceiver, Receiver, Signer, WireDrops, WireError,
     WireScalar,
 };
-use dgcc_core::{Message, UpdateOutcome};
 
 use super::air::{Down, Up, air};
 use super::config::member_key;
+use super::member::{Global, Member};
 use super::membership::Schedule;
-use super::output::estimate_row;
 use super::plan::{Plan, Rows};
 use super::stats::count_fusion;
 use super::{EstimateRow, KeyMode, NodeStats, SwarmConfig, SwarmError, SwarmOutput, Timing};
-use crate::dispatch::HostNode;
 use crate::engine::ProcessedEpoch;
 
 /// Sends [`Up::Failed`] unless the node finished.
@@ -189,10 +188,12 @@ fn restarted_keys<const L: usize>(
 }
 
 /// One node's thread: its filter, its receiver, its signer, its rows.
+/// `L` is the receivers' sender capacity (at least the swarm's size), `N`
+/// the messages' dimension.
 #[allow(clippy::too_many_arguments)]
-fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
+fn node_thread<T: WireScalar, const L: usize, const N: usize, Mb: Member<T, N>>(
     id: usize,
-    mut node: HostNode<T, L, N, M>,
+    mut node: Mb,
     epochs: Vec<ProcessedEpoch>,
     rows: Rows<T>,
     mut keys: NodeKeys<L>,
@@ -205,6 +206,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         cfg,
         schedule,
     } = shared;
+    let uavs = plan.uavs();
     let mut guard = FailGuard {
         up: up.clone(),
         done: false,
@@ -233,7 +235,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         uav: id,
         samples: Vec::with_capacity(epochs.len()),
     };
-    let mut messages = Vec::with_capacity(2 * L);
+    let mut messages = Vec::with_capacity(2 * uavs);
     // Receiver drops and acceptances of the nodes before a restart.
     let mut wire_before = WireDrops::ZERO;
     let mut accepted_before = 0u32;
@@ -247,7 +249,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         if let Some(start) = schedule.start(id, slot) {
             let c = schedule.coarse;
             let sigma = Some((c.pos_std_m, c.vel_std_m_s));
-            node = plan.node_from(id, cfg, slot, &start.states, sigma)?;
+            node = Mb::build(plan, cfg, id, slot, &start.states, sigma)?;
             if let Some(persisted) = start.restart {
                 let new = restarted_keys::<L>(cfg, id, &keys, persisted)?;
                 wire_before = add_drops(&wire_before, &keys.rx.drops());
@@ -298,7 +300,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         let t0 = Instant::now();
         node.predict(epoch, T::lit(t_s)).map_err(filter)?;
         let (uu, ub) = &rows[slot];
-        let update = node.update(uu, ub).map_err(filter)?;
+        let updated = node.update(uu, ub).map_err(filter)?;
         let own = node.message();
         let frame = match &own {
             None => None,
@@ -325,7 +327,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
         };
         let phase1 = t0.elapsed();
         stats.epochs += 1;
-        stats.update_skipped += u32::from(update.outcome != UpdateOutcome::Updated);
+        stats.update_skipped += u32::from(!updated);
         if frame.is_some() {
             stats.sent += 1;
         } else {
@@ -359,10 +361,10 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
             }
         }
         let fused = node.fuse(&messages).map_err(filter)?;
-        let row = estimate_row(&node, epoch, t_s, &update);
+        let row = node.row(epoch, t_s);
         timing.samples.push(phase1 + t1.elapsed());
-        count_fusion(&mut stats, id, &fused);
-        estimates.push(Some(row));
+        count_fusion(&mut stats, uavs, &fused);
+        estimates.push(row);
     }
     stats.wire = add_drops(&wire_before, &keys.rx.drops());
     stats.accepted = accepted_before.saturating_add(keys.rx.accepted());
@@ -374,17 +376,38 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, const M: usize>(
     })
 }
 
-/// Runs `plan` with one thread per node and the air thread; the estimates
-/// come back sorted by (epoch, uav).
-pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const M: usize>(
+/// The global-state swarm ([`framed`] with [`Global`] nodes).
+pub(super) fn framed_global<
+    T: WireScalar + Send,
+    const L: usize,
+    const N: usize,
+    const M: usize,
+>(
     plan: &Plan,
     cfg: &SwarmConfig,
     schedule: &Schedule,
 ) -> Result<SwarmOutput, SwarmError> {
+    framed::<T, L, N, Global<T, L, N, M>>(plan, cfg, schedule)
+}
+
+/// Runs `plan` with one thread per node and the air thread; the estimates
+/// come back sorted by (epoch, uav). `L` is the receivers' sender capacity
+/// (at least the swarm's size), `N` the messages' dimension.
+pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, Mb: Member<T, N>>(
+    plan: &Plan,
+    cfg: &SwarmConfig,
+    schedule: &Schedule,
+) -> Result<SwarmOutput, SwarmError> {
+    let uavs = plan.uavs();
+    if uavs > L {
+        return Err(SwarmError::Config(format!(
+            "{uavs} UAVs, but the receivers hold {L} senders"
+        )));
+    }
     // Everything a node gets is built before its thread starts and moved in.
-    let mut inputs = Vec::with_capacity(L);
-    for id in 0..L {
-        let node = plan.node::<T, L, N, M>(id, cfg)?;
+    let mut inputs = Vec::with_capacity(uavs);
+    for id in 0..uavs {
+        let node = Mb::build(plan, cfg, id, 0, &plan.start.states, None)?;
         inputs.push((
             node,
             plan.rows::<T>(id, schedule),
@@ -393,8 +416,8 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
     }
     std::thread::scope(|s| {
         let (up_tx, up_rx) = mpsc::channel();
-        let mut downs = Vec::with_capacity(L);
-        let mut handles = Vec::with_capacity(L);
+        let mut downs = Vec::with_capacity(uavs);
+        let mut handles = Vec::with_capacity(uavs);
         for (id, (node, rows, keys)) in inputs.into_iter().enumerate() {
             let (down_tx, down_rx) = mpsc::channel();
             downs.push(down_tx);
@@ -409,7 +432,7 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
                         cfg,
                         schedule,
                     };
-                    node_thread::<T, L, N, M>(id, node, epochs, rows, keys, shared, up, down_rx)
+                    node_thread::<T, L, N, Mb>(id, node, epochs, rows, keys, shared, up, down_rx)
                 })
                 .map_err(|e| SwarmError::Thread(e.to_string()))?;
             handles.push(h);
@@ -417,8 +440,8 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
         drop(up_tx);
         let link = cfg.link;
         let epochs = plan.epochs();
-        let air = s.spawn(move || air(epochs, L, &link, up_rx, downs));
-        let mut results = Vec::with_capacity(L);
+        let air = s.spawn(move || air(epochs, uavs, &link, up_rx, downs));
+        let mut results = Vec::with_capacity(uavs);
         let mut first_err: Option<SwarmError> = None;
         for h in handles {
             match h.join() {
@@ -447,7 +470,7 @@ pub(super) fn framed<T: WireScalar + Send, const L: usize, const N: usize, const
         }
         let mut out = SwarmOutput::default();
         let n = plan.epochs().len();
-        out.estimates.reserve(n * L);
+        out.estimates.reserve(n * uavs);
         for slot in 0..n {
             for r in &results {
                 out.estimates.extend(r.estimates[slot]);

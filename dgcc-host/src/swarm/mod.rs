@@ -76,6 +76,7 @@ mod csv;
 mod error;
 mod framed;
 pub mod link;
+mod member;
 mod membership;
 mod memory;
 mod output;
@@ -94,11 +95,11 @@ pub use cli::{Scalar, SwarmArgs, drops_table, run_cli, timing_table};
 pub use config::{KeyMode, SwarmConfig, member_key};
 pub use csv::{drops_csv, estimates_csv};
 pub use error::SwarmError;
-use framed::framed;
+use framed::framed_global;
 pub use link::{Fate, LinkModel};
 use membership::Schedule;
 pub use membership::{COUNTER_BLOCK, Coarse, MemberEvent};
-use memory::memory;
+use memory::memory_global;
 pub use output::{EstimateRow, SwarmOutput};
 use plan::Plan;
 pub use stats::{LinkCounts, NodeStats};
@@ -113,7 +114,7 @@ pub fn run_swarm<T: WireScalar + Send>(
     let plan = Plan::new(ds)?;
     let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
-    dispatch_uavs!(uavs, T, framed(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
+    dispatch_uavs!(uavs, T, framed_global(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
 }
 
 /// The reference path: the nodes of [`run_swarm`] in one thread, messages
@@ -127,5 +128,5 @@ pub fn run_in_memory<T: WireScalar + Send>(
     let plan = Plan::new(ds)?;
     let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
-    dispatch_uavs!(uavs, T, memory(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
+    dispatch_uavs!(uavs, T, memory_global(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
 }

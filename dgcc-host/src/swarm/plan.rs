@@ -87,19 +87,11 @@ impl Plan {
             .collect()
     }
 
-    /// Node `id`'s filter in scalar type `T`: the site, the start and the
-    /// default parameters at the dataset's rate.
-    pub fn node<T: Real, const L: usize, const N: usize, const M: usize>(
-        &self,
-        id: usize,
-        cfg: &SwarmConfig,
-    ) -> Result<HostNode<T, L, N, M>, SwarmError> {
-        self.node_from(id, cfg, 0, &self.start.states, None)
-    }
-
-    /// Node `id`'s filter (re)started at `slot` from `states` (everyone's),
-    /// with the initial deviations `(sigma_p0 m, sigma_v0 m/s)` of `sigma`
-    /// (the defaults when `None`).
+    /// Node `id`'s global-state filter in scalar type `T`, (re)started at
+    /// `slot` from `states` (everyone's; [`Plan::start`] at slot 0), the
+    /// site and the default parameters at the dataset's rate, with the
+    /// initial deviations `(sigma_p0 m, sigma_v0 m/s)` of `sigma` (the
+    /// defaults when `None`).
     pub fn node_from<T: Real, const L: usize, const N: usize, const M: usize>(
         &self,
         id: usize,

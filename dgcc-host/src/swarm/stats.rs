@@ -1,8 +1,10 @@
 //! Every node's account of its run: what it sent, accepted, refused and
 //! fused, and the link's account towards it.
 
+use dgcc_core::Rejections;
 use dgcc_core::wire::WireDrops;
-use dgcc_core::{FuseOutcome, Real, Rejections};
+
+use super::member::Fused;
 
 /// What the link did on its way to one receiver (the air's account).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -51,18 +53,12 @@ pub struct NodeStats {
     pub link: LinkCounts,
 }
 
-/// Counts the fusion report into `stats`.
-pub(super) fn count_fusion<T: Real, const L: usize>(
-    stats: &mut NodeStats,
-    id: usize,
-    report: &dgcc_core::FuseReport<T, L>,
-) {
-    let fused = (0..L)
-        .filter(|&j| j != id && report.weights[j] > T::zero())
-        .count();
-    stats.not_fused += (L - 1 - fused) as u32;
-    stats.fusion_merge(&report.rejected);
-    if report.outcome == FuseOutcome::FusedNotPositiveDefinite {
+/// Counts one fusion of a swarm of `uavs` UAVs into `stats`.
+pub(super) fn count_fusion(stats: &mut NodeStats, uavs: usize, fused: &Fused) {
+    let missing = uavs.saturating_sub(1 + fused.neighbours);
+    stats.not_fused = stats.not_fused.saturating_add(missing as u32);
+    stats.fusion_merge(&fused.rejected);
+    if fused.fallback {
         stats.fusion_fallback += 1;
     }
 }
