@@ -239,6 +239,57 @@ pub struct Params<T> {
     /// The height aid's sensor-offset model (used only when height
     /// observations are given, [`crate::Node::update_with_height`]).
     pub height: crate::height::HeightParams<T>,
+    /// The local-state mode's constants ([`crate::local`]; unused by the
+    /// global-state [`crate::Node`]).
+    pub local: LocalParams<T>,
+}
+
+/// Constants of the local-state mode ([`crate::LocalNode`],
+/// docs/algorithm.md "Local-state mode").
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct LocalParams<T> {
+    /// A neighbour not heard for more than this is dropped from the
+    /// neighbour table, s, finite and > 0 (1.0: ten epochs at 10 Hz; the
+    /// swarm's link loses single frames, a neighbour silent for a second
+    /// has left or failed, and its last estimate, never propagated, is
+    /// then no use for a range row anyway).
+    pub neighbour_timeout_s: T,
+    /// Golden-section steps of the covariance-intersection weight search,
+    /// 1..=64 (24: the bracket [0.001, 0.999] shrinks by 0.618^24 = 1e-5,
+    /// well below any weight difference that matters).
+    pub ci_steps: u8,
+}
+
+impl<T: Real> Default for LocalParams<T> {
+    fn default() -> Self {
+        LocalParams {
+            neighbour_timeout_s: T::lit(1.0),
+            ci_steps: 24,
+        }
+    }
+}
+
+impl<T: Real> LocalParams<T> {
+    /// Checks the ranges stated on the fields.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.neighbour_timeout_s.finite() && self.neighbour_timeout_s > T::zero()) {
+            return Err(ConfigError::NeighbourTimeout);
+        }
+        if !(1..=64).contains(&self.ci_steps) {
+            return Err(ConfigError::CiSteps);
+        }
+        Ok(())
+    }
+
+    /// The same constants in another precision.
+    pub fn cast<U: Real>(&self) -> LocalParams<U> {
+        LocalParams {
+            neighbour_timeout_s: U::lit(self.neighbour_timeout_s.to_f64()),
+            ci_steps: self.ci_steps,
+        }
+    }
 }
 
 /// The mechanisms of [`Algorithm::DgccRobust`], each a switch (defaults: all
@@ -505,6 +556,7 @@ impl<T: Real> Default for Params<T> {
             max_time_offset_s: T::lit(0.5),
             robust: RobustParams::default(),
             height: crate::height::HeightParams::default(),
+            local: LocalParams::default(),
         }
     }
 }
@@ -574,6 +626,7 @@ impl<T: Real> Params<T> {
         if !self.height.valid() {
             return Err(ConfigError::Height);
         }
+        self.local.validate()?;
         self.robust.validate()
     }
 
@@ -619,6 +672,7 @@ impl<T: Real> Params<T> {
             max_time_offset_s: c(self.max_time_offset_s),
             robust: self.robust.cast(),
             height: self.height.cast(),
+            local: self.local.cast(),
         }
     }
 }

@@ -43,6 +43,13 @@ pub enum ConfigError {
     Robust,
     /// A field of `HeightParams` is negative or not finite.
     Height,
+    /// `LocalParams::neighbour_timeout_s` not finite and positive.
+    NeighbourTimeout,
+    /// `LocalParams::ci_steps` outside 1..=64.
+    CiSteps,
+    /// The algorithm has no local-state form (local mode runs D-EKF,
+    /// DG-AKF, DGCC-AKF and dgcc-robust; docs/algorithm.md "Local-state mode").
+    NotInLocalMode,
 }
 
 impl core::fmt::Display for ConfigError {
@@ -69,6 +76,11 @@ impl core::fmt::Display for ConfigError {
             ConfigError::TimeOffset => "max_time_offset_s must be finite and not negative",
             ConfigError::Robust => "a robust parameter is out of its stated range",
             ConfigError::Height => "a height-aid parameter is negative or not finite",
+            ConfigError::NeighbourTimeout => "neighbour_timeout_s must be finite and positive",
+            ConfigError::CiSteps => "ci_steps must be in 1..=64",
+            ConfigError::NotInLocalMode => {
+                "local mode runs d-ekf, dg-akf, dgcc-akf and dgcc-robust only"
+            }
         })
     }
 }

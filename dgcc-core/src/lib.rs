@@ -56,18 +56,23 @@ mod site;
 
 pub mod adaptive;
 pub mod fusion;
+pub mod local;
 pub mod observation;
 pub mod robust;
 pub mod update;
 pub mod wire;
 
 pub use config::{
-    Algorithm, LocalUpdate, MAX_ITERATIONS, MAX_ROBUST_ITERATIONS, NoiseModel, Params,
+    Algorithm, LocalParams, LocalUpdate, MAX_ITERATIONS, MAX_ROBUST_ITERATIONS, NoiseModel, Params,
     RobustParams, Variant,
 };
 pub use error::{ConfigError, Error};
 pub use fusion::{Checked, CheckedRef, Incoming, Message, Rejection, Rejections};
 pub use height::{HeightDrop, HeightObs, HeightParams, HeightReport};
+pub use local::{
+    CoopOutcome, CoopReport, CoopSkip, LocalMessage, LocalNode, Neighbour, NeighbourRejection,
+    NeighbourRejections,
+};
 pub use node::{
     Estimate, FuseOutcome, FuseReport, GroupReport, Kinematic, Node, PredictReport, UpdateOutcome,
     UpdateReport,

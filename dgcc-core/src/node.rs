@@ -614,6 +614,31 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
         report
     }
 
+    /// Between [`Node::update`] and the next predict (before any fusion).
+    pub(crate) fn is_updated(&self) -> bool {
+        self.phase == Phase::Updated
+    }
+
+    /// The local-state mode's step after the update ([`crate::local`]):
+    /// replaces the epoch's posterior by `(x, p)` when `x` is finite and `p`
+    /// factorises (the factor becomes the message's, as after
+    /// [`Node::update`]). `false`, nothing changed, otherwise or out of
+    /// order (only between [`Node::update`] and the next predict).
+    pub(crate) fn replace_posterior(&mut self, x: &SVector<T, N>, p: &SMatrix<T, N, N>) -> bool {
+        if self.phase != Phase::Updated || !crate::kernels::all_finite(x.as_slice()) {
+            return false;
+        }
+        let mut factor = SMatrix::<T, N, N>::zeros();
+        if !crate::kernels::cholesky_into(p, &mut factor) {
+            return false;
+        }
+        self.x = *x;
+        self.p = *p;
+        self.factor = factor;
+        self.factor_ok = true;
+        true
+    }
+
     /// The adaptive recursion's input from the epoch's rows and prior projection.
     fn sums(rows: &observation::Rows<T, M>, proj: &Projection<T, N, M>) -> Sums<T> {
         let (muu, m) = (rows.uu_len(), rows.len());

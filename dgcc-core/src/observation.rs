@@ -190,7 +190,7 @@ pub struct Rows<T, const M: usize> {
 }
 
 impl<T: Real, const M: usize> Rows<T, M> {
-    fn empty(own: usize) -> Self {
+    pub(crate) fn empty(own: usize) -> Self {
         Rows {
             m: 0,
             m_uu: 0,
@@ -304,6 +304,17 @@ impl<T: Real, const M: usize> Rows<T, M> {
         true
     }
 
+    /// The local-state mode's U-U row ([`crate::local`]): `g` in the own
+    /// position block only (the neighbour's position is not in the state;
+    /// its uncertainty goes into the row's noise). Counted as a U-U row;
+    /// `false` (nothing added) when the rows are full.
+    pub(crate) fn push_own_only(&mut self, g: [T; 3], z: T, link: u8) -> bool {
+        let before = self.m;
+        self.push(g, NO_PEER, z, link);
+        self.m_uu = self.m;
+        self.m > before
+    }
+
     fn push(&mut self, g: [T; 3], peer: u8, z: T, link: u8) {
         // Capacity is M = (L - 1) + (B - 1) and the builder emits at most
         // one row per peer and per non-reference station, so this never
@@ -390,7 +401,7 @@ pub(crate) struct Guards<T> {
     pub max_time_offset: T,
 }
 
-fn check_range<T: Real>(range: T, guards: &Guards<T>) -> Result<(), DropReason> {
+pub(crate) fn check_range<T: Real>(range: T, guards: &Guards<T>) -> Result<(), DropReason> {
     if !range.finite() {
         Err(DropReason::NonFinite)
     } else if range <= T::zero() {
@@ -402,7 +413,7 @@ fn check_range<T: Real>(range: T, guards: &Guards<T>) -> Result<(), DropReason> 
     }
 }
 
-fn check_time<T: Real>(dt: T, guards: &Guards<T>) -> Result<(), DropReason> {
+pub(crate) fn check_time<T: Real>(dt: T, guards: &Guards<T>) -> Result<(), DropReason> {
     // `max_time_offset` is finite (`Params::validate`), so this one
     // comparison also refuses NaN (compares false) and infinities.
     if dt.abs() <= guards.max_time_offset {

@@ -187,6 +187,7 @@ impl ParamArgs {
                 bias_std0_m: self.height_bias_std0,
                 bias_rw: self.height_bias_rw,
             },
+            local: Default::default(),
         };
         p.validate().map_err(|e| {
             format!("invalid filter parameters: {e:?} (see dgcc run --help for the ranges)")
