@@ -601,3 +601,31 @@ proptest! {
         }
     }
 }
+
+/// The local message is the wire's 6-state frame: constant size whatever
+/// the swarm (docs/wire.md "Local-state mode"): at most 126 B unsigned and
+/// 151 B signed in f32, 238 B / 264 B in f64; it decodes back bit for bit.
+#[test]
+fn the_local_message_is_a_constant_size_wire_frame() {
+    use dgcc_core::wire::{self, Auth, Key, Receiver};
+    assert_eq!(wire::max_frame_len(4, 6, Auth::None), 126);
+    assert_eq!(wire::max_frame_len(4, 6, Auth::HmacSha256), 151);
+    assert_eq!(wire::max_frame_len(8, 6, Auth::None), 238);
+    assert_eq!(wire::max_frame_len(8, 6, Auth::HmacSha256), 264);
+    let mut n: Local<f32> = node(2, Algorithm::DgccAkf);
+    n.predict(0, 0.0).unwrap();
+    n.update(&cast_ub::<f32>(
+        &observe(0, &mut Rng::new(1), 2.0, 1.5, false).ub[2],
+    ))
+    .unwrap();
+    let m = n.message().unwrap();
+    let mut buf = [0u8; 256];
+    let len = wire::encode(&m, &mut buf).unwrap();
+    assert!((120..=126).contains(&len), "{len}");
+    let key = Key::new(&[9u8; 32]);
+    let signed = wire::encode_signed(&m, &key, 1, &mut buf[..]).unwrap();
+    assert_eq!(signed, len + 25);
+    let mut rx = Receiver::<4>::with_key(key);
+    let got: LocalMessage<f32> = rx.receive(&buf[..signed]).unwrap();
+    assert_eq!(got, m);
+}

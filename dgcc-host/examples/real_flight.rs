@@ -33,6 +33,7 @@ fn candidates() -> Vec<Candidate> {
             name: algo.name().into(),
             algo,
             params: Params::default(),
+            mode: Default::default(),
         })
         .collect()
 }

@@ -27,6 +27,7 @@ fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Candidate 
             robust,
             ..Params::default()
         },
+        mode: Default::default(),
     }
 }
 

@@ -13,6 +13,22 @@ pub const STATIONS: usize = 8;
 /// Largest swarm the host instantiates.
 pub const MAX_UAVS: usize = 8;
 
+/// Largest swarm of the local-state mode (`dgcc run --mode local`): every
+/// UAV is its own [`LocalHostNode`], whose size does not depend on the
+/// swarm's (UAV ids are the message's `u8` sender).
+pub const MAX_LOCAL_UAVS: usize = 255;
+
+/// Neighbour capacity `K` of the host's local-state nodes: a UAV that hears
+/// more uses the [`LOCAL_NEIGHBOURS`] nearest by its own estimate (8: the
+/// global mode's largest swarm minus one, so that every swarm the global
+/// mode runs, local mode runs with every neighbour; the CI gain of a ninth
+/// neighbour at the same accuracy is small, docs/algorithm.md
+/// "Local-state mode").
+pub const LOCAL_NEIGHBOURS: usize = 8;
+
+/// The host's local-state node (`K` = [`LOCAL_NEIGHBOURS`], `B` = [`STATIONS`]).
+pub type LocalHostNode<T> = dgcc_core::LocalNode<T, LOCAL_NEIGHBOURS, STATIONS, { STATIONS - 1 }>;
+
 /// Calls `f::<L, N, M>(args..)` for the runtime UAV count `uavs`, or
 /// `f::<T, L, N, M>(args..)` when a scalar type `T` is given, with
 /// `N = 6 L` and `M = L + STATIONS - 2` derived from `L` (and [`STATIONS`])

@@ -12,6 +12,13 @@
 //! the threaded swarm (`crate::swarm`) cuts its nodes' rows from them too.
 //!
 //! S-EKF is one single-UAV node per UAV (`L = 1`, U-B rows only, no fusion).
+//!
+//! [`Mode::Local`] runs the local-state mode (docs/algorithm.md
+//! "Local-state mode") through the same [`Prepared`] and [`Start`]: every
+//! UAV is a [`LocalHostNode`] of its own 6-state; in each epoch all UAVs
+//! predict and update with their U-B rows and broadcast, then each runs
+//! its U-U step with the other UAVs' messages of that epoch (a synchronous
+//! radio round), the [`LOCAL_NEIGHBOURS`] nearest when it hears more.
 
 use dgcc_core::{
     Algorithm, Estimate, FuseOutcome, GroupReport, HeightObs, HeightReport, Params, Site, UbRange,
@@ -19,7 +26,9 @@ use dgcc_core::{
 };
 
 use crate::dataset::{Dataset, InitError, Kinematic, UuRow, least_squares_init};
-use crate::dispatch::{HostNode, MAX_UAVS, STATIONS, SingleNode};
+use crate::dispatch::{
+    HostNode, LOCAL_NEIGHBOURS, LocalHostNode, MAX_LOCAL_UAVS, MAX_UAVS, STATIONS, SingleNode,
+};
 use crate::dispatch_uavs;
 
 /// Why a dataset cannot be run.
@@ -63,6 +72,9 @@ pub enum EngineError {
         /// The dataset's UAV count.
         uavs: usize,
     },
+    /// A run the local-state mode does not serve.
+    #[error("local mode: {0}")]
+    Local(String),
     /// The height aid was asked for on a dataset without `alt.csv`.
     #[error("the height aid (--height) needs alt.csv, and the dataset has none")]
     NoHeightRows,
@@ -137,7 +149,9 @@ impl Prepared {
         time_tags: TimeTags,
     ) -> Result<Self, EngineError> {
         let uavs = ds.meta.uavs;
-        if uavs == 0 || uavs > MAX_UAVS {
+        // The global mode's own limit is checked where its nodes are built
+        // (`run`); the local mode's nodes do not depend on `L`.
+        if uavs == 0 || uavs > MAX_LOCAL_UAVS {
             return Err(EngineError::Uavs(uavs));
         }
         let n_st = ds.site.stations.len();
@@ -379,6 +393,36 @@ pub struct RunCounts {
     pub failed_fusions: usize,
 }
 
+/// Which architecture a run uses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// The paper's: every UAV estimates the whole swarm (`Node`, spec §6).
+    #[default]
+    Global,
+    /// Every UAV estimates its own 6-state, U-U by covariance
+    /// intersection in the update (`LocalNode`).
+    Local,
+}
+
+impl Mode {
+    /// `global` or `local`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Global => "global",
+            Mode::Local => "local",
+        }
+    }
+
+    /// Parses [`Mode::name`].
+    pub fn from_name(s: &str) -> Option<Mode> {
+        match s {
+            "global" => Some(Mode::Global),
+            "local" => Some(Mode::Local),
+            _ => None,
+        }
+    }
+}
+
 /// Runs `algorithm` over `prep` from `start` with `params` (its `rate_hz`
 /// should be the dataset's) and calls `sink` for every processed epoch at
 /// or after the start and every UAV, UAVs in ascending order.
@@ -389,8 +433,23 @@ pub fn run(
     start: &Start,
     sink: &mut dyn FnMut(&Output),
 ) -> Result<RunCounts, EngineError> {
+    run_mode(prep, algorithm, Mode::Global, params, start, sink)
+}
+
+/// [`run`] in the given [`Mode`].
+pub fn run_mode(
+    prep: &Prepared,
+    algorithm: Algorithm,
+    mode: Mode,
+    params: &Params<f64>,
+    start: &Start,
+    sink: &mut dyn FnMut(&Output),
+) -> Result<RunCounts, EngineError> {
     if start.states.len() != prep.uavs {
         return Err(EngineError::Core(dgcc_core::Error::InitialStateLength));
+    }
+    if mode == Mode::Local {
+        return run_local(prep, algorithm, params, start, sink);
     }
     if algorithm == Algorithm::SEkf {
         return run_single(prep, params, start, sink);
@@ -490,6 +549,97 @@ fn run_coop<const L: usize, const N: usize, const M: usize>(
     Ok(counts)
 }
 
+fn run_local(
+    prep: &Prepared,
+    algorithm: Algorithm,
+    params: &Params<f64>,
+    start: &Start,
+    sink: &mut dyn FnMut(&Output),
+) -> Result<RunCounts, EngineError> {
+    if prep.height_on() {
+        return Err(EngineError::Local(
+            "the height aid (--height) is not part of the local-state mode".into(),
+        ));
+    }
+    if !dgcc_core::local::supported(algorithm) {
+        return Err(EngineError::Local(format!(
+            "{} has no local-state form (local mode runs d-ekf, dg-akf, dgcc-akf, dgcc-robust)",
+            algorithm.name()
+        )));
+    }
+    let mut nodes: Vec<LocalHostNode<f64>> = start
+        .states
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            // `uavs <= MAX_LOCAL_UAVS = 255` (`Prepared`): the id fits.
+            let id = u8::try_from(i).map_err(|_| EngineError::Uavs(prep.uavs))?;
+            LocalHostNode::new(id, algorithm, *params, prep.site.clone(), *s)
+                .map_err(EngineError::Core)
+        })
+        .collect::<Result<_, _>>()?;
+    let mut counts = RunCounts::default();
+    let mut reports = Vec::with_capacity(nodes.len());
+    let mut messages = Vec::with_capacity(nodes.len());
+    let mut heard = Vec::with_capacity(nodes.len());
+    for e in prep.first_at(start.epoch)..prep.epochs.len() {
+        let ep = &prep.epochs[e];
+        counts.epochs += 1;
+        reports.clear();
+        messages.clear();
+        // Phase 1: predict, U-B update, broadcast.
+        for (uav, node) in nodes.iter_mut().enumerate() {
+            node.predict(ep.epoch, ep.t_s).map_err(EngineError::Core)?;
+            let rep = node.update(prep.ub(e, uav)).map_err(EngineError::Core)?;
+            if rep.outcome != UpdateOutcome::Updated {
+                counts.skipped_updates += 1;
+            }
+            reports.push(rep.ub);
+            if let Some(m) = node.message() {
+                messages.push(m);
+            }
+        }
+        // Phase 2: each UAV's U-U step with the others' messages (the
+        // nearest LOCAL_NEIGHBOURS by its own estimate when it hears more).
+        for (uav, node) in nodes.iter_mut().enumerate() {
+            let own = node.estimate().state.pos;
+            heard.clear();
+            heard.extend(
+                messages
+                    .iter()
+                    .filter(|m| m.sender as usize != uav)
+                    .map(|m| {
+                        let d: f64 = (0..3).map(|a| (m.x[a] - own[a]).powi(2)).sum();
+                        (d, *m)
+                    }),
+            );
+            if heard.len() > LOCAL_NEIGHBOURS {
+                heard.sort_by(|a, b| a.0.total_cmp(&b.0));
+                heard.truncate(LOCAL_NEIGHBOURS);
+            }
+            let msgs: Vec<_> = heard.iter().map(|h| h.1).collect();
+            let coop = node
+                .cooperate(prep.uu(e, uav), &msgs)
+                .map_err(EngineError::Core)?;
+            if matches!(
+                coop.outcome,
+                dgcc_core::CoopOutcome::Skipped(dgcc_core::CoopSkip::Update(_))
+            ) {
+                counts.failed_fusions += 1;
+            }
+            sink(&Output {
+                index: e,
+                uav,
+                estimate: node.estimate(),
+                uu: coop.uu,
+                ub: reports[uav],
+                height: None,
+            });
+        }
+    }
+    Ok(counts)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -497,6 +647,46 @@ mod tests {
     use dgcc_core::Node;
 
     type N3 = dgcc_core::Node<f64, 3, 18, STATIONS, 9>;
+
+    /// Local mode goes through the same pipeline: one output per epoch and
+    /// UAV, the U-U group reported, and a U-B-only filter where CI finds no
+    /// informative neighbour; algorithms without a local form and the
+    /// height aid are refused.
+    #[test]
+    fn local_mode_runs_through_the_same_pipeline() {
+        let ds = simulate(Scenario::Exp1Faults, 7, 0, 40).unwrap();
+        let prep = Prepared::new(&ds, None).unwrap();
+        let start = Start::from_dataset(&ds, &prep).unwrap();
+        let params = Params::<f64>::default();
+        for algo in [Algorithm::DEkf, Algorithm::DgccAkf, Algorithm::DgccRobust] {
+            let mut got = Vec::new();
+            run_mode(&prep, algo, Mode::Local, &params, &start, &mut |o| {
+                got.push(*o)
+            })
+            .unwrap();
+            assert_eq!(got.len(), 40 * 3);
+            assert!(
+                got.iter()
+                    .all(|o| o.uu.is_some() && o.estimate.pos_std_m > 0.0)
+            );
+            // Local mode's U-B update is the one-UAV node's: D-EKF with CI
+            // never informative here equals S-EKF bit for bit.
+            if algo == Algorithm::DEkf {
+                let mut single = Vec::new();
+                run(&prep, Algorithm::SEkf, &params, &start, &mut |o| {
+                    single.push(o.estimate)
+                })
+                .unwrap();
+                for (a, b) in got.iter().zip(&single) {
+                    assert_eq!(a.estimate.state, b.state);
+                }
+            }
+        }
+        for algo in [Algorithm::SEkf, Algorithm::DAkf, Algorithm::Vbakf] {
+            let r = run_mode(&prep, algo, Mode::Local, &params, &start, &mut |_| {});
+            assert!(matches!(r, Err(EngineError::Local(_))), "{}", algo.name());
+        }
+    }
 
     #[test]
     fn engine_equals_nodes_driven_by_hand() {

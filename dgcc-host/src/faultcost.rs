@@ -434,6 +434,7 @@ mod tests {
                     name: algo.name().into(),
                     algo,
                     params: Params::default(),
+                    mode: Default::default(),
                 })
                 .collect(),
             make: Box::new(|_| Err("not run".into())),

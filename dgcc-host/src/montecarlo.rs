@@ -272,6 +272,7 @@ pub fn run_job(
     start: &Start,
     grid: Option<&Grid>,
     algo: Algorithm,
+    mode: engine::Mode,
     name: &str,
     params: &Params<f64>,
     run: u32,
@@ -283,7 +284,7 @@ pub fn run_job(
     let mut pos: Vec<Held> = vec![None; prep.epochs.len() * u];
     let mut dg: Vec<[GroupDiag; 2]> = vec![Default::default(); prep.epochs.len() * u];
     let mut text = csv.then(String::new);
-    let counts = engine::run(prep, algo, params, start, &mut |o| {
+    let counts = engine::run_mode(prep, algo, mode, params, start, &mut |o| {
         let s = o.index * u + o.uav;
         pos[s] = Some((o.estimate.state.pos, o.estimate.pos_cov_m2));
         let g = |r: Option<dgcc_core::GroupReport<f64>>| GroupDiag {
@@ -477,6 +478,8 @@ pub struct Candidate {
     pub algo: Algorithm,
     /// Its parameters.
     pub params: Params<f64>,
+    /// Global- or local-state mode.
+    pub mode: engine::Mode,
 }
 
 /// A dataset source of a Monte Carlo (one scenario).
@@ -603,6 +606,7 @@ pub fn monte_carlo(
                             start,
                             Some(&task.grid),
                             var.algo,
+                            var.mode,
                             &var.name,
                             &var.params,
                             run,

@@ -299,6 +299,7 @@ mod tests {
                 name: "a".into(),
                 algo: dgcc_core::Algorithm::DEkf,
                 params: dgcc_core::Params::default(),
+                mode: Default::default(),
             }],
             make: Box::new(
                 |_: u32| -> Result<(crate::engine::Prepared, crate::engine::Start), crate::Error> {

@@ -261,6 +261,7 @@ mod tests {
             name: n.into(),
             algo: dgcc_core::Algorithm::DEkf,
             params: dgcc_core::Params::default(),
+            mode: Default::default(),
         };
         let task = Task {
             name: "t".into(),

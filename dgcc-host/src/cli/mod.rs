@@ -38,7 +38,7 @@ use crate::Error;
 use crate::consistency::{self, ConsistencyRow};
 use crate::dataset::{Dataset, read_dataset, write_dataset};
 use crate::dataset::{Meta, Period, PeriodName};
-use crate::engine::{Prepared, Start, TimeTags};
+use crate::engine::{Mode, Prepared, Start, TimeTags};
 use crate::faultcost::{self, FaultCostRow, TwinRun};
 use crate::montecarlo::{
     self, Candidate, Grid, McOptions, SummaryRow, Task, cells, eval_periods, scenario_task,
@@ -246,12 +246,18 @@ pub fn parse_algos(s: &str) -> Result<Vec<Algorithm>, Error> {
 }
 
 pub(super) fn variants_of(algos: &[Algorithm], params: Params<f64>) -> Vec<Candidate> {
+    variants_in(algos, params, Mode::Global)
+}
+
+/// [`variants_of`] in the given mode (`dgcc run --mode`).
+pub(super) fn variants_in(algos: &[Algorithm], params: Params<f64>, mode: Mode) -> Vec<Candidate> {
     algos
         .iter()
         .map(|&algo| Candidate {
             name: algo.name().into(),
             algo,
             params,
+            mode,
         })
         .collect()
 }

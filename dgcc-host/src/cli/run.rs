@@ -47,6 +47,17 @@ pub struct RunArgs {
     /// compare with and without the tags on the same data (spec §3).
     #[arg(long)]
     pub ignore_time_tags: bool,
+    /// `global`: the paper's architecture, every UAV estimates the whole
+    /// swarm (up to 8 UAVs). `local`: every UAV estimates its own state and
+    /// uses its neighbours' broadcast estimates by covariance intersection
+    /// in the U-U update (docs/algorithm.md "Local-state mode"; d-ekf,
+    /// dg-akf, dgcc-akf and dgcc-robust; any swarm size up to 255, the 8
+    /// nearest neighbours; the twins stay global).
+    #[arg(long, default_value = "global", value_parser = ["global", "local"])]
+    pub mode: String,
+    /// Local mode: a neighbour not heard for this long leaves the table, s.
+    #[arg(long, default_value_t = dgcc_core::LocalParams::<f64>::default().neighbour_timeout_s)]
+    pub neighbour_timeout: f64,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -167,7 +178,24 @@ pub(super) fn dataset_twin_task<'a>(
 pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     let ds = read_dataset(&a.dataset)?;
     let algos = parse_algos(&a.algo)?;
-    let params = a.params.params(ds.meta.rate_hz)?;
+    let mut params = a.params.params(ds.meta.rate_hz)?;
+    params.local.neighbour_timeout_s = a.neighbour_timeout;
+    params
+        .validate()
+        .map_err(|e| format!("invalid filter parameters: {e:?}"))?;
+    let mode = Mode::from_name(&a.mode).ok_or("--mode is global or local")?;
+    if mode == Mode::Local {
+        if let Some(bad) = algos.iter().find(|a| !dgcc_core::local::supported(**a)) {
+            return Err(format!(
+                "--mode local runs d-ekf, dg-akf, dgcc-akf and dgcc-robust; {} has no local-state form",
+                bad.name()
+            )
+            .into());
+        }
+        if a.height {
+            return Err("--mode local does not take --height".into());
+        }
+    }
     if a.mc == 0 {
         return Err("--mc must be at least 1".into());
     }
@@ -208,7 +236,12 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     if a.ignore_time_tags {
         println!("dgcc: time tags ignored (--ignore-time-tags): every range taken at its epoch");
     }
-    let variants = variants_of(&algos, params);
+    let variants = variants_in(&algos, params, mode);
+    if mode == Mode::Local {
+        println!(
+            "dgcc: local-state mode (every UAV its own 6-state, U-U by covariance intersection)"
+        );
+    }
     let est_path = a.out.join("estimates.csv");
     let file = fs::File::create(&est_path).map_err(|e| Error::io(&est_path, e))?;
     let mut est = std::io::BufWriter::new(file);
@@ -217,7 +250,9 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     let last = prep.epochs.last().map_or(0, |e| e.epoch);
     let Some(grid) = Grid::from_dataset(&ds, start.epoch, last) else {
         for v in &variants {
-            let r = montecarlo::run_job(&prep, &start, None, v.algo, &v.name, &v.params, 0, true)?;
+            let r = montecarlo::run_job(
+                &prep, &start, None, v.algo, v.mode, &v.name, &v.params, 0, true,
+            )?;
             est.write_all(r.csv.unwrap_or_default().as_bytes())
                 .map_err(io)?;
         }

@@ -78,6 +78,7 @@ pub fn sweep_variants() -> Vec<(&'static str, f64, Candidate)> {
                     name: format!("dgcc-akf@{name}={v}"),
                     algo: Algorithm::DgccAkf,
                     params: p,
+                    mode: Default::default(),
                 },
             ));
         }

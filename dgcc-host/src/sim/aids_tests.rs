@@ -646,6 +646,7 @@ fn lowalt_runs_in_the_monte_carlo() {
         name: "d-ekf".into(),
         algo: dgcc_core::Algorithm::DEkf,
         params: dgcc_core::Params::default(),
+        mode: Default::default(),
     }];
     let task = scenario_task(Scenario::Lowalt, &truth, 5, cfg, variants).unwrap();
     assert_eq!(task.name, "lowalt");
