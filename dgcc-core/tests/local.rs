@@ -629,3 +629,26 @@ fn the_local_message_is_a_constant_size_wire_frame() {
     let got: LocalMessage<f32> = rx.receive(&buf[..signed]).unwrap();
     assert_eq!(got, m);
 }
+
+/// CI's conservatism, measured (docs/algorithm.md §13 [finding]): three
+/// UAVs with the same station geometry, 600 epochs; the U-U step is never
+/// informative (the local mode is then S-EKF per UAV). Split CI or another
+/// rule that beats this must change this test.
+#[test]
+fn ci_finds_nothing_between_equally_accurate_uavs() {
+    let (mut updated, mut total, mut rows) = (0, 0, 0);
+    run_local::<f64>(
+        Algorithm::DEkf,
+        600,
+        3,
+        |_, _| true,
+        |_, _, rep| {
+            total += 1;
+            rows += rep.rows as usize;
+            if rep.outcome == CoopOutcome::Updated {
+                updated += 1;
+            }
+        },
+    );
+    assert_eq!((updated, total, rows), (0, 1800, 3600));
+}
