@@ -260,6 +260,11 @@ pub struct LocalParams<T> {
     /// 1..=64 (24: the bracket [0.001, 0.999] shrinks by 0.618^24 = 1e-5,
     /// well below any weight difference that matters).
     pub ci_steps: u8,
+    /// Split covariance intersection (Li and Nashashibi 2013): keep the
+    /// independent part of the covariance apart and give only the
+    /// dependent parts CI weights; the message is then two 6-state frames
+    /// (docs/algorithm.md §13). Off: plain CI in the update.
+    pub split: bool,
 }
 
 impl<T: Real> Default for LocalParams<T> {
@@ -267,6 +272,7 @@ impl<T: Real> Default for LocalParams<T> {
         LocalParams {
             neighbour_timeout_s: T::lit(1.0),
             ci_steps: 24,
+            split: false,
         }
     }
 }
@@ -288,6 +294,7 @@ impl<T: Real> LocalParams<T> {
         LocalParams {
             neighbour_timeout_s: U::lit(self.neighbour_timeout_s.to_f64()),
             ci_steps: self.ci_steps,
+            split: self.split,
         }
     }
 }

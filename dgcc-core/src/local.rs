@@ -71,6 +71,9 @@ pub struct Neighbour<T> {
     pub state: Kinematic<T>,
     /// The 3x3 position block of its covariance (`(Y^-1)_pp`), m^2.
     pub pos_cov: [[T; 3]; 3],
+    /// Split CI: the position block of its independent part at the same
+    /// epoch (zero: none arrived, all taken as dependent), m^2.
+    pub pos_cov_ind: [[T; 3]; 3],
 }
 
 /// Why a neighbour's message was not used.
@@ -239,6 +242,9 @@ pub struct LocalNode<T, const K: usize, const B: usize, const M: usize> {
     table: Vec<Neighbour<T>, K>,
     t_s: T,
     cooperated: bool,
+    /// Split CI (`Params::local.split`): the dependent part of `P` (what
+    /// came from neighbours); the independent part is `P - p_dep`.
+    p_dep: SMatrix<T, 6, 6>,
 }
 
 /// The type of a local node with `K` neighbours and `B` stations:
@@ -289,6 +295,7 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
             table: Vec::new(),
             t_s: T::zero(),
             cooperated: false,
+            p_dep: SMatrix::zeros(),
         })
     }
 
@@ -298,6 +305,15 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
         let r = self.inner.predict(epoch, t_s)?;
         self.t_s = t_s;
         self.cooperated = false;
+        if let PredictReport::Propagated { gap_s } = r {
+            // The dependent part propagates without Q (process noise is
+            // the own UAV's: independent).
+            let mut no_q = *self.inner.params();
+            no_q.sigma_qp = T::zero();
+            no_q.sigma_qv = T::zero();
+            let mut x = SVector::<T, 6>::zeros();
+            crate::motion::predict(&mut x, &mut self.p_dep, gap_s, &no_q);
+        }
         Ok(r)
     }
 
@@ -306,7 +322,54 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
     /// the U-B adaptive group and dgcc-robust's weights are the same code).
     /// Must follow [`LocalNode::predict`].
     pub fn update(&mut self, ub: &[UbRange<T>]) -> Result<UpdateReport<T, 1, B>, Error> {
-        self.inner.update(&[], ub)
+        let prior = *self.inner.covariance();
+        let rep = self.inner.update(&[], ub)?;
+        if rep.outcome == crate::node::UpdateOutcome::Updated && self.split() {
+            // The dependent part goes through `I - K H = P+ P-^-1` (the
+            // own U-B noise enters the independent part only). dgcc-robust
+            // may inflate the prior it updates: with the uninflated `P-`
+            // this factor is larger, so the dependent part is overstated
+            // (conservative).
+            let post = *self.inner.covariance();
+            match nalgebra::Cholesky::new(prior) {
+                Some(ch) => {
+                    let t = ch.solve(&post).transpose();
+                    self.p_dep = t * self.p_dep * t.transpose();
+                    crate::kernels::symmetrize(&mut self.p_dep);
+                }
+                None => self.p_dep = post,
+            }
+            self.check_split();
+        }
+        Ok(rep)
+    }
+
+    fn split(&self) -> bool {
+        self.inner.params().local.split
+    }
+
+    /// Keeps `0 <= p_dep <= P`: when the independent part `P - p_dep` is
+    /// not positive definite (rounding, or a dependent part that grew to
+    /// all of `P`), everything is taken as dependent (plain CI: consistent).
+    fn check_split(&mut self) {
+        let p_ind = self.inner.covariance() - self.p_dep;
+        if !crate::kernels::all_finite(self.p_dep.as_slice())
+            || nalgebra::Cholesky::new(p_ind).is_none()
+        {
+            self.p_dep = *self.inner.covariance();
+        }
+    }
+
+    /// Split CI's second frame: the independent part of the current
+    /// covariance as `(id, epoch, x, (P - P_dep)^-1)`; `None` without
+    /// `Params::local.split`, before the update, or when everything is
+    /// dependent.
+    pub fn independent_message(&self) -> Option<LocalMessage<T>> {
+        if !self.split() || !self.inner.is_updated() {
+            return None;
+        }
+        let p_ind = self.inner.covariance() - self.p_dep;
+        Message::from_posterior(self.id, self.inner.epoch(), self.inner.state(), &p_ind)
     }
 
     /// The broadcast: this UAV's current estimate (after [`LocalNode::update`],
@@ -332,6 +395,20 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
         &mut self,
         uu: &[UuRange<T>],
         messages: &[LocalMessage<T>],
+    ) -> Result<CoopReport<T, K>, Error> {
+        self.cooperate_split(uu, messages, &[])
+    }
+
+    /// [`LocalNode::cooperate`] with the neighbours' independent parts
+    /// ([`LocalNode::independent_message`]) for split CI
+    /// (`Params::local.split`): a neighbour whose independent part did not
+    /// arrive (or fails a check) is taken as all dependent. Without
+    /// `split` the independent parts are ignored (plain CI).
+    pub fn cooperate_split(
+        &mut self,
+        uu: &[UuRange<T>],
+        messages: &[LocalMessage<T>],
+        independent: &[LocalMessage<T>],
     ) -> Result<CoopReport<T, K>, Error> {
         if self.cooperated || !self.inner.is_updated() {
             return Err(Error::OutOfOrder);
@@ -362,6 +439,24 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
                 let _ = rep.timed_out.push(gone.id);
             } else {
                 i += 1;
+            }
+        }
+        // 2b. Independent parts of this epoch's neighbours.
+        if self.split() {
+            for m in independent {
+                if m.epoch != epoch {
+                    continue;
+                }
+                let Some(n) = self
+                    .table
+                    .iter_mut()
+                    .find(|n| n.id == m.sender && n.last_epoch == epoch)
+                else {
+                    continue;
+                };
+                if let Some(c) = position_cov(m) {
+                    n.pos_cov_ind = c;
+                }
             }
         }
         // 3. Rows, 4. noise, 5. weights and the update.
@@ -423,6 +518,7 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
                 vel: [msg.x[3], msg.x[4], msg.x[5]],
             },
             pos_cov: core::array::from_fn(|a| core::array::from_fn(|b| pos[(a, b)])),
+            pos_cov_ind: [[T::zero(); 3]; 3],
         };
         if let Some(slot) = self.table.iter_mut().find(|n| n.id == msg.sender) {
             *slot = entry;
@@ -450,6 +546,7 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
         // Per row: the neighbour's id and `a = g^T P_j g`.
         let mut nb = [0u8; K];
         let mut a_row = [T::zero(); K];
+        let mut a_ind = [T::zero(); K];
         let mut used = [false; K];
         for o in uu {
             let Some(t) = self
@@ -499,6 +596,12 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
             used[t] = true;
             nb[r] = n.id;
             a_row[r] = quad(&g, &n.pos_cov);
+            let ai = quad(&g, &n.pos_cov_ind);
+            // The independent part is at most the whole (else: all dependent).
+            if ai >= T::zero() && ai <= a_row[r] {
+                a_ind[r] = ai;
+                a_row[r] -= ai;
+            }
         }
         let m = rows.len();
         rep.rows = m as u8;
@@ -569,10 +672,17 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
                 a: a_row[r],
             };
         }
-        match ci_update::<T, K>(
+        let (p_dep, p_ind) = if self.split() {
+            (self.p_dep, p - self.p_dep)
+        } else {
+            (p, SMatrix::zeros())
+        };
+        match split_ci_update::<T, K>(
             &x,
-            &p,
+            &p_dep,
+            &p_ind,
             &ci_rows[..m],
+            &a_ind[..m],
             Weights::Search(params.local.ci_steps),
         ) {
             Err(skip) => rep.outcome = CoopOutcome::Skipped(skip),
@@ -585,6 +695,11 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
                 }
                 rep.outcome = CoopOutcome::Updated;
                 rep.w_own = post.w_own;
+                if self.split() {
+                    self.p_dep = post.p - post.p_ind;
+                    crate::kernels::symmetrize(&mut self.p_dep);
+                    self.check_split();
+                }
                 for r in 0..m {
                     let _ = rep.weights.push((nb[r], post.w[r]));
                 }
@@ -686,36 +801,106 @@ pub fn ci_update<T: Real, const K: usize>(
     rows: &[CiRow<T>],
     weights: Weights<T>,
 ) -> Result<CiPosterior<T, K>, CoopSkip> {
-    let m = rows.len().min(K);
+    // Plain CI weights every neighbour: a zero (or NaN) variance is refused.
+    if !rows.iter().all(|r| r.a > T::zero()) {
+        return Err(CoopSkip::Update(SkipReason::NonFinite));
+    }
+    let zeros = [T::zero(); K];
+    split_ci_update::<T, K>(
+        x,
+        p,
+        &SMatrix::zeros(),
+        rows,
+        &zeros[..rows.len().min(K)],
+        weights,
+    )
+    .map(|s| CiPosterior {
+        x: s.x,
+        p: s.p,
+        w_own: s.w_own,
+        w: s.w,
+    })
+}
+
+/// The result of [`split_ci_update`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SplitPosterior<T, const K: usize> {
+    /// The own posterior state.
+    pub x: SVector<T, 6>,
+    /// The own posterior covariance (dependent + independent parts).
+    pub p: SMatrix<T, 6, 6>,
+    /// Its independent part.
+    pub p_ind: SMatrix<T, 6, 6>,
+    /// The own weight `w_0`.
+    pub w_own: T,
+    /// The neighbour weights `w_r` by row.
+    pub w: [T; K],
+}
+
+/// Split covariance intersection in the update (Li and Nashashibi 2013;
+/// docs/algorithm.md §13): the own covariance is `p_dep + p_ind`, each
+/// row's neighbour variance `rows[r].a` (dependent part, >= 0) plus
+/// `a_ind[r]` (independent part, >= 0). Only the dependent parts take the
+/// CI weights: the prior is `p_dep / w_0 + p_ind`, the row noise `var_r +
+/// a_r / w_r + a_ind_r`; this bounds the joint whenever the independent
+/// parts are uncorrelated across UAVs. The posterior's independent part is
+/// `(I - K H) p_ind (I - K H)^T + K diag(var) K^T` (the own range noise;
+/// what came from the neighbour is dependent from now on). With `p_ind = 0`
+/// and `a_ind = 0` this is [`ci_update`].
+pub fn split_ci_update<T: Real, const K: usize>(
+    x: &SVector<T, 6>,
+    p_dep: &SMatrix<T, 6, 6>,
+    p_ind: &SMatrix<T, 6, 6>,
+    rows: &[CiRow<T>],
+    a_ind: &[T],
+    weights: Weights<T>,
+) -> Result<SplitPosterior<T, K>, CoopSkip> {
+    let m = rows.len().min(K).min(a_ind.len());
     if m == 0 {
         return Err(CoopSkip::NoRows);
     }
     let rows = &rows[..m];
+    let a_ind = &a_ind[..m];
     let fin = |v: T| v.finite();
-    if !rows.iter().all(|r| {
+    if !rows.iter().zip(a_ind).all(|(r, &ai)| {
         r.g.iter().all(|&v| fin(v))
             && fin(r.z)
             && fin(r.var)
             && fin(r.a)
+            && fin(ai)
             && r.var > T::zero()
-            && r.a > T::zero()
-    }) {
+            && r.a >= T::zero()
+            && ai >= T::zero()
+    }) || !crate::kernels::all_finite(p_ind.as_slice())
+    {
         return Err(CoopSkip::Update(SkipReason::NonFinite));
     }
-    let a_own = Matrix3::from_fn(|i, j| (p[(i, j)] + p[(j, i)]) * T::lit(0.5));
-    let Some(a_inv) = nalgebra::Cholesky::new(a_own).map(|c| c.inverse()) else {
+    let sym3 =
+        |q: &SMatrix<T, 6, 6>| Matrix3::from_fn(|i, j| (q[(i, j)] + q[(j, i)]) * T::lit(0.5));
+    let (a_dep, a_own_ind) = (sym3(p_dep), sym3(p_ind));
+    let a_total = a_dep + a_own_ind;
+    if nalgebra::Cholesky::new(a_total).is_none() {
         return Err(CoopSkip::Update(SkipReason::PriorNotPositiveDefinite));
-    };
+    }
     let mut c = [T::zero(); K];
     let sum: T = rows.iter().fold(T::zero(), |s, r| s + r.a.sqrt());
     for (ci, r) in c.iter_mut().zip(rows) {
-        *ci = r.a.sqrt() / sum;
+        *ci = if sum > T::zero() {
+            r.a.sqrt() / sum
+        } else {
+            T::one() / T::lit(m as f64)
+        };
     }
+    // A dependent part of zero takes no weight (0 / w = 0 for any w > 0).
+    let inflate = |a: T, w: T| if a > T::zero() { a / w } else { T::zero() };
     let worst = T::max_value().unwrap_or(T::one());
     let cost = |w0: T| -> T {
-        let mut info = a_inv * w0;
-        for (r, &cr) in rows.iter().zip(c.iter()) {
-            let noise = r.var + r.a / ((T::one() - w0) * cr);
+        let Some(prior) = nalgebra::Cholesky::new(a_dep / w0 + a_own_ind) else {
+            return worst;
+        };
+        let mut info = prior.inverse();
+        for ((r, &cr), &ai) in rows.iter().zip(c.iter()).zip(a_ind) {
+            let noise = r.var + ai + inflate(r.a, (T::one() - w0) * cr);
             for i in 0..3 {
                 for j in 0..3 {
                     info[(i, j)] += r.g[i] * r.g[j] / noise;
@@ -740,7 +925,7 @@ pub fn ci_update<T: Real, const K: usize>(
         Weights::Search(steps) => {
             let w0 = golden(cost, T::lit(W_LO), T::lit(W_HI), steps);
             // `cost` is finite (a failure costs `max_value`): `>=` is total here.
-            if cost(w0) >= a_own.trace() {
+            if cost(w0) >= a_total.trace() {
                 return Err(CoopSkip::NotInformative);
             }
             w0
@@ -749,22 +934,73 @@ pub fn ci_update<T: Real, const K: usize>(
     let mut w = [T::zero(); K];
     let mut built = Rows::<T, K>::empty(0);
     let mut r_mat = SMatrix::<T, K, K>::zeros();
-    for (i, r) in rows.iter().enumerate() {
+    for (i, (r, &ai)) in rows.iter().zip(a_ind).enumerate() {
         w[i] = (T::one() - w0) * c[i];
         built.push_own_only(r.g, r.z, i as u8);
-        r_mat[(i, i)] = r.var + r.a / w[i];
+        r_mat[(i, i)] = r.var + ai + inflate(r.a, w[i]);
     }
-    let p_prior = p / w0;
+    let p_prior = p_dep / w0 + p_ind;
     let proj = Projection::new(&p_prior, &built);
     let mut p_new = SMatrix::<T, 6, 6>::zeros();
     let post =
         update::kalman(&p_prior, &proj, &built, &r_mat, &mut p_new).map_err(CoopSkip::Update)?;
-    Ok(CiPosterior {
+    // K = P+ H^T R^-1 (the gain of the update, R diagonal), I - K H, and
+    // the independent part of the posterior.
+    let mut ikh = SMatrix::<T, 6, 6>::identity();
+    let mut p_ind_new = SMatrix::<T, 6, 6>::zeros();
+    let mut gains = [SVector::<T, 6>::zeros(); K];
+    for (i, r) in rows.iter().enumerate() {
+        let mut k = SVector::<T, 6>::zeros();
+        for a in 0..6 {
+            k[a] = (p_new[(a, 0)] * r.g[0] + p_new[(a, 1)] * r.g[1] + p_new[(a, 2)] * r.g[2])
+                / r_mat[(i, i)];
+        }
+        for a in 0..6 {
+            for b in 0..3 {
+                ikh[(a, b)] -= k[a] * r.g[b];
+            }
+        }
+        gains[i] = k;
+    }
+    if p_ind.iter().any(|v| *v != T::zero()) {
+        p_ind_new = ikh * p_ind * ikh.transpose();
+    }
+    for (k, r) in gains.iter().zip(rows) {
+        p_ind_new += k * k.transpose() * r.var;
+    }
+    crate::kernels::symmetrize(&mut p_ind_new);
+    Ok(SplitPosterior {
         x: x + post.dx,
         p: p_new,
+        p_ind: p_ind_new,
         w_own: w0,
         w,
     })
+}
+
+/// The 3x3 position block of a message's covariance, if its information
+/// matrix is finite, symmetric to rounding and positive definite.
+fn position_cov<T: Real>(m: &LocalMessage<T>) -> Option<[[T; 3]; 3]> {
+    let y = &m.info;
+    if !crate::kernels::all_finite(y.as_slice()) {
+        return None;
+    }
+    for a in 0..6 {
+        for b in (a + 1)..6 {
+            if (y[(a, b)] - y[(b, a)]).abs() > T::lit(ASYM) * (y[(a, a)].abs() + y[(b, b)].abs()) {
+                return None;
+            }
+        }
+    }
+    let mut l = SMatrix::<T, 6, 6>::zeros();
+    if !crate::kernels::cholesky_into(y, &mut l) {
+        return None;
+    }
+    let mut p = SMatrix::<T, 6, 6>::zeros();
+    crate::kernels::inverse_from_cholesky(&l, &mut p);
+    let pos = Matrix3::from_fn(|a, b| (p[(a, b)] + p[(b, a)]) * T::lit(0.5));
+    (crate::kernels::all_finite(pos.as_slice()) && nalgebra::Cholesky::new(pos).is_some())
+        .then(|| core::array::from_fn(|a| core::array::from_fn(|b| pos[(a, b)])))
 }
 
 fn quad<T: Real>(g: &[T; 3], a: &[[T; 3]; 3]) -> T {

@@ -6,7 +6,7 @@
 
 mod common;
 use common::{Rng, cast_ub, cast_uu, observe, site, truth};
-use dgcc_core::local::{CiRow, Weights, ci_update};
+use dgcc_core::local::{CiRow, Weights, ci_update, split_ci_update};
 use dgcc_core::{
     Algorithm, ConfigError, CoopOutcome, CoopSkip, Error, Kinematic, LocalMessage, LocalNode,
     Params, Real, UbRange, UuRange, local_node,
@@ -185,6 +185,90 @@ fn ci_posterior_dominates_the_optimal_joint_update() {
     assert!(checked >= 600, "{checked}");
 }
 
+/// Split CI's bound: joint prior = a randomly cross-correlated dependent
+/// part + block-diagonal independent parts (uncorrelated across UAVs, as
+/// split CI assumes); the split posterior dominates the optimal one.
+#[test]
+fn split_ci_posterior_dominates_the_optimal_joint_update() {
+    let mut rng = Rng::new(17);
+    let mut checked = 0;
+    for case in 0..300 {
+        let n = 1 + case % 4;
+        let dim = 6 * (n + 1);
+        let sc = 1.0 + 20.0 * rng.uniform();
+        let mut dep = random_spd(&mut rng, dim, sc);
+        if case % 5 == 0 {
+            dep *= 1e-9; // nearly nothing exchanged yet
+        }
+        for i in dim..30 {
+            dep[(i, i)] = 1.0;
+        }
+        let mut ind = J::zeros();
+        for b in 0..=n {
+            let bs = 1.0 + 10.0 * rng.uniform();
+            let blk = random_spd(&mut rng, 6, bs);
+            for i in 0..6 {
+                for j in 0..6 {
+                    ind[(6 * b + i, 6 * b + j)] = blk[(i, j)];
+                }
+            }
+        }
+        let sigma = dep + ind;
+        let var: Vec<f64> = (0..n).map(|_| 0.1 + 3.0 * rng.uniform()).collect();
+        let gs: Vec<[f64; 3]> = (0..n).map(|_| unit(&mut rng)).collect();
+        let mut h = SMatrix::<f64, 4, 30>::zeros();
+        let mut r = SMatrix::<f64, 4, 4>::identity();
+        for j in 0..n {
+            for k in 0..3 {
+                h[(j, k)] = gs[j][k];
+                h[(j, 6 * (j + 1) + k)] = -gs[j][k];
+            }
+            r[(j, j)] = var[j];
+        }
+        let s = h * sigma * h.transpose() + r;
+        let k = sigma * h.transpose() * s.try_inverse().unwrap();
+        let p_true = (sigma - k * h * sigma)
+            .fixed_view::<6, 6>(0, 0)
+            .into_owned();
+        let q = |m: &J, o: usize, g: &[f64; 3]| {
+            let mut a = 0.0;
+            for x in 0..3 {
+                for y in 0..3 {
+                    a += g[x] * m[(o + x, o + y)] * g[y];
+                }
+            }
+            a
+        };
+        let rows: Vec<CiRow<f64>> = (0..n)
+            .map(|j| CiRow {
+                g: gs[j],
+                z: rng.normal(),
+                var: var[j],
+                a: q(&dep, 6 * (j + 1), &gs[j]),
+            })
+            .collect();
+        let a_ind: Vec<f64> = (0..n).map(|j| q(&ind, 6 * (j + 1), &gs[j])).collect();
+        let p_dep = SMatrix::<f64, 6, 6>::from_fn(|a, b| dep[(a, b)]);
+        let p_ind = SMatrix::<f64, 6, 6>::from_fn(|a, b| ind[(a, b)]);
+        let x0 = SVector::<f64, 6>::zeros();
+        for w in [Weights::Search(24), Weights::Own(0.3), Weights::Own(0.8)] {
+            let Ok(post) = split_ci_update::<f64, 4>(&x0, &p_dep, &p_ind, &rows, &a_ind, w) else {
+                continue;
+            };
+            let d = post.p - p_true;
+            let d = (d + d.transpose()) * 0.5;
+            let eig = d.symmetric_eigenvalues().min();
+            assert!(eig >= -1e-9 * p_true.trace(), "case {case} {w:?}: {eig:e}");
+            // The independent part stays within the whole.
+            let rest = post.p - post.p_ind;
+            let rest = (rest + rest.transpose()) * 0.5;
+            assert!(rest.symmetric_eigenvalues().min() >= -1e-9 * post.p.trace());
+            checked += 1;
+        }
+    }
+    assert!(checked >= 600, "{checked}");
+}
+
 /// The node's U-U step against a dense reference written here: the joint
 /// `[x_i (6); p_1 (3); ...; p_n (3)]` with prior `blkdiag(P_i / w_0,
 /// P_j,pos / w_j)` (the weights the node reports), the range rows
@@ -320,32 +404,104 @@ fn run_local<T: Real>(
     epochs: u32,
     seed: u64,
     heard: impl Fn(u32, usize) -> bool,
-    mut each: impl FnMut(u32, usize, &dgcc_core::CoopReport<T, 4>),
+    each: impl FnMut(u32, usize, &dgcc_core::CoopReport<T, 4>),
 ) -> Vec<[[f64; 3]; 3]> {
+    run_local_with(algo, Params::default(), epochs, seed, heard, each).0
+}
+
+/// [`run_local`] with parameters (split CI sends the independent parts
+/// too); also the NEES of every UAV-epoch.
+fn run_local_with<T: Real>(
+    algo: Algorithm,
+    params: Params<T>,
+    epochs: u32,
+    seed: u64,
+    heard: impl Fn(u32, usize) -> bool,
+    mut each: impl FnMut(u32, usize, &dgcc_core::CoopReport<T, 4>),
+) -> (Vec<[[f64; 3]; 3]>, Vec<f64>) {
     let mut rng = Rng::new(seed);
-    let mut nodes: Vec<Local<T>> = (0..3).map(|u| node(u, algo)).collect();
+    let mut nodes: Vec<Local<T>> = (0..3)
+        .map(|u| LocalNode::new(u as u8, algo, params, site(), start(u, 3.0)).unwrap())
+        .collect();
     let mut out = Vec::new();
+    let mut nees = Vec::new();
     for k in 0..epochs {
         let obs = observe(k, &mut rng, 2.0, 1.5, false);
         let t = T::lit(k as f64 * 0.1);
         let mut msgs = Vec::new();
+        let mut ind = Vec::new();
         for (u, n) in nodes.iter_mut().enumerate() {
             n.predict(k, t).unwrap();
             n.update(&cast_ub::<T>(&obs.ub[u])).unwrap();
             if heard(k, u) {
                 msgs.extend(n.message());
+                ind.extend(n.independent_message());
             }
         }
         let mut row = [[0.0; 3]; 3];
         for (u, n) in nodes.iter_mut().enumerate() {
-            let rep = n.cooperate(&cast_uu::<T>(&obs.uu[u]), &msgs).unwrap();
+            let rep = n
+                .cooperate_split(&cast_uu::<T>(&obs.uu[u]), &msgs, &ind)
+                .unwrap();
             each(k, u, &rep);
             let e = n.estimate();
             row[u] = core::array::from_fn(|a| e.state.pos[a].to_f64());
+            let tr = truth(u, k as f64 * 0.1).pos;
+            let d = SVector::<f64, 3>::from_fn(|a, _| row[u][a] - tr[a]);
+            let c = n.covariance();
+            let c3 = SMatrix::<f64, 3, 3>::from_fn(|a, b| c[(a, b)].to_f64());
+            nees.push((d.transpose() * c3.try_inverse().unwrap() * d)[0]);
         }
         out.push(row);
     }
-    out
+    (out, nees)
+}
+
+fn mean_error(out: &[[[f64; 3]; 3]], from: usize) -> f64 {
+    let mut s = 0.0;
+    let mut n = 0;
+    for (k, row) in out.iter().enumerate().skip(from) {
+        for (u, p) in row.iter().enumerate() {
+            s += dgcc_test_support::dist(*p, truth(u, k as f64 * 0.1).pos);
+            n += 1;
+        }
+    }
+    s / n as f64
+}
+
+/// Split CI finds what plain CI cannot between equally accurate UAVs: the
+/// estimates are independent until they exchange information, and only
+/// the dependent parts are weighted. Measured here: the error and the
+/// ANEES of both over the same 600 epochs.
+#[test]
+fn split_ci_against_plain_ci() {
+    for algo in [Algorithm::DEkf, Algorithm::DgccAkf] {
+        let mut p = Params::<f64>::default();
+        let (plain, nees_plain) = run_local_with(algo, p, 600, 3, |_, _| true, |_, _, _| {});
+        p.local.split = true;
+        let mut updated = 0;
+        let (split, nees_split) = run_local_with(
+            algo,
+            p,
+            600,
+            3,
+            |_, _| true,
+            |_, _, r| {
+                if r.outcome == CoopOutcome::Updated {
+                    updated += 1;
+                }
+            },
+        );
+        let anees = |v: &[f64]| v[150..].iter().sum::<f64>() / (v.len() - 150) as f64;
+        eprintln!(
+            "{}: plain {:.3} m ANEES {:.2}; split {:.3} m ANEES {:.2}, {updated} of 1800 updated",
+            algo.name(),
+            mean_error(&plain, 50),
+            anees(&nees_plain),
+            mean_error(&split, 50),
+            anees(&nees_split)
+        );
+    }
 }
 
 #[test]

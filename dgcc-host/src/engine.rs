@@ -582,11 +582,14 @@ fn run_local(
     let mut reports = Vec::with_capacity(nodes.len());
     let mut messages = Vec::with_capacity(nodes.len());
     let mut heard = Vec::with_capacity(nodes.len());
+    // Split CI (`Params::local.split`): the second frame of every message.
+    let mut independent = Vec::with_capacity(nodes.len());
     for e in prep.first_at(start.epoch)..prep.epochs.len() {
         let ep = &prep.epochs[e];
         counts.epochs += 1;
         reports.clear();
         messages.clear();
+        independent.clear();
         // Phase 1: predict, U-B update, broadcast.
         for (uav, node) in nodes.iter_mut().enumerate() {
             node.predict(ep.epoch, ep.t_s).map_err(EngineError::Core)?;
@@ -598,6 +601,7 @@ fn run_local(
             if let Some(m) = node.message() {
                 messages.push(m);
             }
+            independent.extend(node.independent_message());
         }
         // Phase 2: each UAV's U-U step with the others' messages (the
         // nearest LOCAL_NEIGHBOURS by its own estimate when it hears more).
@@ -619,7 +623,7 @@ fn run_local(
             }
             let msgs: Vec<_> = heard.iter().map(|h| h.1).collect();
             let coop = node
-                .cooperate(prep.uu(e, uav), &msgs)
+                .cooperate_split(prep.uu(e, uav), &msgs, &independent)
                 .map_err(EngineError::Core)?;
             if matches!(
                 coop.outcome,

@@ -58,6 +58,12 @@ pub struct RunArgs {
     /// Local mode: a neighbour not heard for this long leaves the table, s.
     #[arg(long, default_value_t = dgcc_core::LocalParams::<f64>::default().neighbour_timeout_s)]
     pub neighbour_timeout: f64,
+    /// Local mode: split covariance intersection (Li and Nashashibi 2013)
+    /// instead of plain CI in the U-U update: only the parts of the
+    /// covariances that came from neighbours take CI weights (each message
+    /// is then two 6-state frames).
+    #[arg(long)]
+    pub split_ci: bool,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -180,6 +186,7 @@ pub(super) fn cmd_run(a: &RunArgs) -> Result<(), Error> {
     let algos = parse_algos(&a.algo)?;
     let mut params = a.params.params(ds.meta.rate_hz)?;
     params.local.neighbour_timeout_s = a.neighbour_timeout;
+    params.local.split = a.split_ci;
     params
         .validate()
         .map_err(|e| format!("invalid filter parameters: {e:?}"))?;
