@@ -114,7 +114,7 @@ pub fn run_swarm<T: WireScalar + Send>(
     let plan = Plan::new(ds)?;
     let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
-    dispatch_uavs!(uavs, T, framed_global(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
+    dispatch_uavs!(uavs, T, framed_global(&plan, cfg, &schedule); else Err(EngineError::GlobalModeUavs { uavs }.into()))
 }
 
 /// The reference path: the nodes of [`run_swarm`] in one thread, messages
@@ -128,5 +128,5 @@ pub fn run_in_memory<T: WireScalar + Send>(
     let plan = Plan::new(ds)?;
     let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
-    dispatch_uavs!(uavs, T, memory_global(&plan, cfg, &schedule); else Err(EngineError::Uavs(uavs).into()))
+    dispatch_uavs!(uavs, T, memory_global(&plan, cfg, &schedule); else Err(EngineError::GlobalModeUavs { uavs }.into()))
 }
