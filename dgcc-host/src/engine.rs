@@ -560,6 +560,36 @@ fn run_coop<const L: usize, const N: usize, const M: usize>(
     Ok(counts)
 }
 
+/// The messages a local-state node uses, into `heard` as (squared
+/// distance, message): the others' (not its own id), the nearest
+/// [`LOCAL_NEIGHBOURS`] by its own position estimate when it hears more
+/// (ties keep the order of arrival).
+pub(crate) fn nearest_neighbours<T: dgcc_core::Real>(
+    node: &LocalHostNode<T>,
+    messages: &[dgcc_core::Message<T, 6>],
+    heard: &mut Vec<(T, dgcc_core::Message<T, 6>)>,
+) {
+    let own = node.estimate().state.pos;
+    heard.clear();
+    heard.extend(
+        messages
+            .iter()
+            .filter(|m| m.sender != node.id())
+            .map(|m| {
+                let mut d = T::zero();
+                for a in 0..3 {
+                    let e = m.x[a] - own[a];
+                    d += e * e;
+                }
+                (d, *m)
+            }),
+    );
+    if heard.len() > LOCAL_NEIGHBOURS {
+        heard.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(std::cmp::Ordering::Equal));
+        heard.truncate(LOCAL_NEIGHBOURS);
+    }
+}
+
 fn run_local(
     prep: &Prepared,
     algorithm: Algorithm,
@@ -617,21 +647,7 @@ fn run_local(
         // Phase 2: each UAV's U-U step with the others' messages (the
         // nearest LOCAL_NEIGHBOURS by its own estimate when it hears more).
         for (uav, node) in nodes.iter_mut().enumerate() {
-            let own = node.estimate().state.pos;
-            heard.clear();
-            heard.extend(
-                messages
-                    .iter()
-                    .filter(|m| m.sender as usize != uav)
-                    .map(|m| {
-                        let d: f64 = (0..3).map(|a| (m.x[a] - own[a]).powi(2)).sum();
-                        (d, *m)
-                    }),
-            );
-            if heard.len() > LOCAL_NEIGHBOURS {
-                heard.sort_by(|a, b| a.0.total_cmp(&b.0));
-                heard.truncate(LOCAL_NEIGHBOURS);
-            }
+            nearest_neighbours(node, &messages, &mut heard);
             let msgs: Vec<_> = heard.iter().map(|h| h.1).collect();
             let coop = node
                 .cooperate_split(prep.uu(e, uav), &msgs, &independent)

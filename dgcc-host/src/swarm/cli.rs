@@ -10,6 +10,7 @@ use super::{
     TimingSummary, drops_csv, estimates_csv, rms3d_per_uav, run_swarm,
 };
 use crate::dataset::read_dataset;
+use crate::engine::Mode;
 
 /// The filter's scalar type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -75,6 +76,12 @@ pub struct SwarmArgs {
     /// message under the victim's id, signed with its own key.
     #[arg(long, value_delimiter = ',', value_parser = parse_pair)]
     pub impersonate: Vec<(usize, usize)>,
+    /// global: the paper's nodes (every UAV's state, Fast CI; up to 8
+    /// UAVs); local: every UAV its own 6-state, U-U by covariance
+    /// intersection in the update, a one-UAV message (any swarm size,
+    /// docs/algorithm.md §13).
+    #[arg(long, default_value = "global", value_parser = parse_mode)]
+    pub mode: Mode,
     /// Membership changes (comma separated or repeated): join:UAV@EPOCH
     /// (absent before, coarse start at it), leave:UAV@EPOCH (absent from
     /// it on), restart:UAV@EPOCH (memory lost, replay state persisted),
@@ -93,6 +100,11 @@ pub struct SwarmArgs {
     /// Per-node epoch budget, milliseconds.
     #[arg(long, default_value_t = 100.0)]
     pub budget_ms: f64,
+}
+
+/// `global` or `local`.
+fn parse_mode(s: &str) -> Result<Mode, String> {
+    Mode::from_name(s).ok_or_else(|| format!("{s:?}: expected global or local"))
 }
 
 /// `C:V` as `(C, V)`.
@@ -141,6 +153,7 @@ impl SwarmArgs {
             wrong_key: self.wrong_key.clone(),
             impersonate: self.impersonate.clone(),
             events: self.events.clone(),
+            mode: self.mode,
             coarse: Coarse {
                 pos_std_m: self.coarse_pos_std,
                 vel_std_m_s: self.coarse_vel_std,

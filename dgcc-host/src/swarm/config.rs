@@ -7,6 +7,8 @@ use sha2::{Digest, Sha256};
 
 use super::{Coarse, LinkModel, MemberEvent, SwarmError};
 use crate::dataset::Dataset;
+use crate::dispatch::MAX_LOCAL_UAVS;
+use crate::engine::Mode;
 
 /// Whose key signs a frame (with [`SwarmConfig::key`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -58,6 +60,9 @@ pub struct SwarmConfig {
     pub events: Vec<MemberEvent>,
     /// The coarse start of a node that joins or restarts.
     pub coarse: Coarse,
+    /// The paper's global-state nodes, or local-state nodes
+    /// (docs/algorithm.md §13: messages of one UAV's state, any swarm size).
+    pub mode: Mode,
 }
 
 impl Default for SwarmConfig {
@@ -73,6 +78,7 @@ impl Default for SwarmConfig {
             impersonate: Vec::new(),
             events: Vec::new(),
             coarse: Coarse::default(),
+            mode: Mode::Global,
         }
     }
 }
@@ -111,6 +117,18 @@ pub fn member_key(
 pub(super) fn check(ds: &Dataset, cfg: &SwarmConfig) -> Result<(), SwarmError> {
     if !cfg.algorithm.variant().cooperative {
         return Err(SwarmError::NotCooperative(cfg.algorithm.name()));
+    }
+    if cfg.mode == Mode::Local && !dgcc_core::local::supported(cfg.algorithm) {
+        return Err(SwarmError::Config(format!(
+            "{} has no local-state form (local mode runs d-ekf, dg-akf, dgcc-akf, dgcc-robust)",
+            cfg.algorithm.name()
+        )));
+    }
+    if cfg.mode == Mode::Local && ds.meta.uavs > MAX_LOCAL_UAVS {
+        return Err(SwarmError::Config(format!(
+            "{} UAVs; the local-state mode's ids are one byte (at most {MAX_LOCAL_UAVS})",
+            ds.meta.uavs
+        )));
     }
     cfg.link.validate().map_err(SwarmError::Config)?;
     let uavs = ds.meta.uavs;

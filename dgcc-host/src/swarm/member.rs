@@ -1,16 +1,17 @@
 //! The filter a swarm node runs, as the harness drives it ([`Member`]):
-//! the global-state node ([`Global`]); one epoch is predict, update with
+//! the global-state node ([`Global`]) or the local-state node
+//! ([`Local`]); one epoch is predict, update with
 //! the own rows, the message to send, then the fusion of what arrived.
 
 use dgcc_core::{
-    Error, FuseOutcome, Kinematic, Message, Real, Rejections, UbRange, UpdateOutcome, UpdateReport,
-    UuRange,
+    Algorithm, CoopOutcome, CoopSkip, Error, FuseOutcome, GroupReport, Kinematic, Message, Real,
+    Rejections, UbRange, UpdateOutcome, UpdateReport, UuRange,
 };
 
 use super::output::estimate_row;
 use super::plan::Plan;
 use super::{EstimateRow, SwarmConfig, SwarmError};
-use crate::dispatch::{HostNode, STATIONS};
+use crate::dispatch::{HostNode, LocalHostNode, STATIONS};
 
 /// What one fusion did, for the node's account ([`super::NodeStats`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -106,5 +107,111 @@ impl<T: Real + Send, const L: usize, const N: usize, const M: usize> Member<T, N
     fn row(&self, epoch: u32, t_s: f64) -> Option<EstimateRow> {
         let update = self.update.as_ref()?;
         Some(estimate_row(&self.node, epoch, t_s, update))
+    }
+}
+
+/// The local-state node (docs/algorithm.md §13): its own 6-state, the
+/// U-U ranges used with the neighbours' messages by covariance
+/// intersection in the update (plain CI: split CI's second frame is not
+/// sent over the swarm's link). Of the messages that arrive it uses the
+/// nearest [`crate::dispatch::LOCAL_NEIGHBOURS`] by its own estimate, as
+/// `dgcc run --mode local` does.
+pub(crate) struct Local<T> {
+    node: LocalHostNode<T>,
+    algorithm: Algorithm,
+    /// The epoch's U-U ranges, held from the update to the U-U step.
+    uu: Vec<UuRange<T>>,
+    ub: Option<GroupReport<T>>,
+    uu_group: Option<GroupReport<T>>,
+    updated: bool,
+    heard: Vec<(T, Message<T, 6>)>,
+}
+
+impl<T: Real + Send> Member<T, 6> for Local<T> {
+    fn build(
+        plan: &Plan,
+        cfg: &SwarmConfig,
+        id: usize,
+        slot: usize,
+        states: &[Kinematic<f64>],
+        sigma: Option<(f64, f64)>,
+    ) -> Result<Self, SwarmError> {
+        Ok(Local {
+            node: plan.local_node_from(id, cfg, slot, states, sigma)?,
+            algorithm: cfg.algorithm,
+            uu: Vec::new(),
+            ub: None,
+            uu_group: None,
+            updated: false,
+            heard: Vec::new(),
+        })
+    }
+
+    fn predict(&mut self, epoch: u32, t_s: T) -> Result<(), Error> {
+        self.node.predict(epoch, t_s).map(|_| ())
+    }
+
+    fn update(&mut self, uu: &[UuRange<T>], ub: &[UbRange<T>]) -> Result<bool, Error> {
+        let rep = self.node.update(ub)?;
+        self.uu.clear();
+        self.uu.extend_from_slice(uu);
+        self.ub = rep.ub;
+        self.updated = true;
+        Ok(rep.outcome == UpdateOutcome::Updated)
+    }
+
+    fn message(&self) -> Option<Message<T, 6>> {
+        self.node.message()
+    }
+
+    fn fuse(&mut self, messages: &[Message<T, 6>]) -> Result<Fused, Error> {
+        crate::engine::nearest_neighbours(&self.node, messages, &mut self.heard);
+        let msgs: Vec<Message<T, 6>> = self.heard.iter().map(|h| h.1).collect();
+        let coop = self.node.cooperate(&self.uu, &msgs)?;
+        self.uu_group = coop.uu;
+        let r = &coop.rejected;
+        // The local step's reasons in the swarm's account: an own id or a
+        // full table counts as an unknown sender, an asymmetric matrix as
+        // not positive definite.
+        let rejected = Rejections {
+            unknown_sender: r.own_id.saturating_add(r.table_full),
+            stale: r.stale,
+            future: r.future,
+            duplicate: r.duplicate,
+            non_finite: r.non_finite,
+            not_positive_definite: r.not_positive_definite.saturating_add(r.asymmetric),
+        };
+        Ok(Fused {
+            // Heard: every neighbour's message that the step accepted
+            // (with or without a range to it).
+            neighbours: msgs.len().saturating_sub(r.total() as usize),
+            rejected,
+            fallback: matches!(coop.outcome, CoopOutcome::Skipped(CoopSkip::Update(_))),
+        })
+    }
+
+    fn row(&self, epoch: u32, t_s: f64) -> Option<EstimateRow> {
+        if !self.updated {
+            return None;
+        }
+        let e = self.node.estimate();
+        let f = |v: T| v.to_f64();
+        Some(EstimateRow {
+            algo: self.algorithm,
+            run: 0,
+            epoch,
+            t_s,
+            uav: usize::from(self.node.id()),
+            state: Kinematic {
+                pos: e.state.pos.map(f),
+                vel: e.state.vel.map(f),
+            },
+            pos_std_m: f(e.pos_std_m),
+            sigma_ub_m: self.ub.map(|g| f(g.sigma_m)),
+            sigma_uu_m: self.uu_group.map(|g| f(g.sigma_m)),
+            lambda_ub: self.ub.and_then(|g| g.lambda).map(f),
+            lambda_uu: self.uu_group.and_then(|g| g.lambda).map(f),
+            pos_cov_m2: e.pos_cov_m2.map(f),
+        })
     }
 }

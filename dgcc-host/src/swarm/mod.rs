@@ -88,18 +88,20 @@ use dgcc_core::wire::WireScalar;
 
 use crate::dataset::Dataset;
 use crate::dispatch_uavs;
-use crate::engine::EngineError;
+use crate::dispatch::MAX_LOCAL_UAVS;
+use crate::engine::{EngineError, Mode};
 
 pub use accuracy::rms3d_per_uav;
 pub use cli::{Scalar, SwarmArgs, drops_table, run_cli, timing_table};
 pub use config::{KeyMode, SwarmConfig, member_key};
 pub use csv::{drops_csv, estimates_csv};
 pub use error::SwarmError;
-use framed::framed_global;
+use framed::{framed, framed_global};
 pub use link::{Fate, LinkModel};
 use membership::Schedule;
 pub use membership::{COUNTER_BLOCK, Coarse, MemberEvent};
-use memory::memory_global;
+use member::Local;
+use memory::{memory, memory_global};
 pub use output::{EstimateRow, SwarmOutput};
 use plan::Plan;
 pub use stats::{LinkCounts, NodeStats};
@@ -114,6 +116,9 @@ pub fn run_swarm<T: WireScalar + Send>(
     let plan = Plan::new(ds)?;
     let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
+    if cfg.mode == Mode::Local {
+        return framed::<T, MAX_LOCAL_UAVS, 6, Local<T>>(&plan, cfg, &schedule);
+    }
     dispatch_uavs!(uavs, T, framed_global(&plan, cfg, &schedule); else Err(EngineError::GlobalModeUavs { uavs }.into()))
 }
 
@@ -128,5 +133,8 @@ pub fn run_in_memory<T: WireScalar + Send>(
     let plan = Plan::new(ds)?;
     let schedule = Schedule::new(ds, cfg, plan.epochs())?;
     let uavs = plan.uavs();
+    if cfg.mode == Mode::Local {
+        return memory::<T, 6, Local<T>>(&plan, cfg, &schedule);
+    }
     dispatch_uavs!(uavs, T, memory_global(&plan, cfg, &schedule); else Err(EngineError::GlobalModeUavs { uavs }.into()))
 }

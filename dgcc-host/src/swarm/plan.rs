@@ -9,7 +9,7 @@
 use dgcc_core::{Kinematic, Params, Real, Site, UbRange, UuRange};
 
 use crate::dataset::Dataset;
-use crate::dispatch::{HostNode, STATIONS};
+use crate::dispatch::{HostNode, LocalHostNode, STATIONS};
 use crate::engine::{EngineError, Prepared, ProcessedEpoch, Start};
 
 use super::membership::Schedule;
@@ -100,11 +100,48 @@ impl Plan {
         states: &[Kinematic<f64>],
         sigma: Option<(f64, f64)>,
     ) -> Result<HostNode<T, L, N, M>, SwarmError> {
-        let err = |source| SwarmError::Filter {
+        let (site, start, params) = self.parts(id, slot, states, sigma)?;
+        HostNode::<T, L, N, M>::new(id, cfg.algorithm, params, site, &start)
+            .map_err(|source| self.filter_error(id, slot, source))
+    }
+
+    /// Node `id`'s local-state filter (docs/algorithm.md §13), as
+    /// [`Plan::node_from`]; `states[id]` is its start.
+    pub fn local_node_from<T: Real>(
+        &self,
+        id: usize,
+        cfg: &SwarmConfig,
+        slot: usize,
+        states: &[Kinematic<f64>],
+        sigma: Option<(f64, f64)>,
+    ) -> Result<LocalHostNode<T>, SwarmError> {
+        let (site, start, params) = self.parts(id, slot, states, sigma)?;
+        let err = |source| self.filter_error(id, slot, source);
+        let sender = u8::try_from(id).map_err(|_| err(dgcc_core::Error::UavOutOfRange))?;
+        let own = *start
+            .get(id)
+            .ok_or_else(|| err(dgcc_core::Error::InitialStateLength))?;
+        LocalHostNode::<T>::new(sender, cfg.algorithm, params, site, own).map_err(err)
+    }
+
+    fn filter_error(&self, id: usize, slot: usize, source: dgcc_core::Error) -> SwarmError {
+        SwarmError::Filter {
             uav: id,
             epoch: self.epochs()[slot.min(self.epochs().len() - 1)].epoch,
             source,
-        };
+        }
+    }
+
+    /// The site, the start and the parameters of node `id` at `slot`.
+    #[allow(clippy::type_complexity)]
+    fn parts<T: Real>(
+        &self,
+        id: usize,
+        slot: usize,
+        states: &[Kinematic<f64>],
+        sigma: Option<(f64, f64)>,
+    ) -> Result<(Site<T, STATIONS>, Vec<Kinematic<T>>, Params<T>), SwarmError> {
+        let err = |source| self.filter_error(id, slot, source);
         let stations: Vec<[T; 3]> = self
             .prep
             .site
@@ -128,6 +165,6 @@ impl Plan {
             params.sigma_p0 = T::lit(p0);
             params.sigma_v0 = T::lit(v0);
         }
-        HostNode::<T, L, N, M>::new(id, cfg.algorithm, params, site, &start).map_err(err)
+        Ok((site, start, params))
     }
 }
