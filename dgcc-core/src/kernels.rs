@@ -243,15 +243,29 @@ fn chunk_end<const N: usize>(n: usize) -> usize {
 fn chunk_sum<T: Real>(
     xs: &[T],
     stride: usize,
-    mut acc: [T; CHUNK],
+    acc: [T; CHUNK],
     r0: usize,
     cols: core::ops::Range<usize>,
     f: impl Fn(usize) -> T,
 ) -> [T; CHUNK] {
+    chunk_sum_k::<T, CHUNK>(xs, stride, acc, r0, cols, f)
+}
+
+/// [`chunk_sum`] over a chunk of `K` rows (`K <= CHUNK`: the partial
+/// chunk that lets a triangular kernel start its chunks at the diagonal).
+#[inline(always)]
+fn chunk_sum_k<T: Real, const K: usize>(
+    xs: &[T],
+    stride: usize,
+    mut acc: [T; K],
+    r0: usize,
+    cols: core::ops::Range<usize>,
+    f: impl Fn(usize) -> T,
+) -> [T; K] {
     for c in cols {
         let a = f(c);
-        let x = &xs[c * stride + r0..c * stride + r0 + CHUNK];
-        for i in 0..CHUNK {
+        let x = &xs[c * stride + r0..c * stride + r0 + K];
+        for i in 0..K {
             acc[i] += a * x[i];
         }
     }
@@ -425,9 +439,15 @@ pub(crate) fn cholesky_into<T: Real, const N: usize>(
 
 /// Left-looking, column by column: `L[j.., j] = (A[j, j..]^T - sum_{k<j}
 /// L[j, k] L[j.., k]) / L[j, j]`, the sum by register chunks of rows
-/// ([`chunk_sum`]) over contiguous columns of `L`. Column `j` of the input's
-/// upper triangle is read before any of it is overwritten (in place: `L`
-/// fills rows `>= j` of column `j` only).
+/// ([`chunk_sum`]) over contiguous columns of `L`. The chunks of column `j`
+/// start at the diagonal (a partial chunk of `(N - j) % 6` rows first, then
+/// whole ones), so no work is spent above it, and the first chunk's pivot
+/// is tested and its square root taken before the later chunks are summed
+/// and stored already divided by it. Each entry's sum runs over `k`
+/// ascending from its input value, so the factor does not depend on the
+/// chunking. Row `j` of the input's upper triangle is read before column
+/// `j` is written (in place: `L` fills rows `>= j` of column `j` only; the
+/// strict upper triangle keeps the input).
 fn cholesky_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) -> bool {
     const {
         assert!(
@@ -438,42 +458,71 @@ fn cholesky_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) -> boo
     let s = &mut s[..N * N];
     let src = src.map(|a| &a[..N * N]);
     for j in 0..N {
-        // Chunks of rows r0.. of column j, each summed in registers and
-        // stored straight into column j (rows above j in the first chunk
-        // land in the strict upper triangle, which is garbage by contract
-        // and was read at an earlier column).
-        let mut r0 = (j / CHUNK) * CHUNK;
-        while r0 < N {
-            let mut init = [T::zero(); CHUNK];
-            {
-                let a: &[T] = match src {
-                    Some(a) => a,
-                    None => s,
-                };
-                // Row j of the input's upper triangle, from column max(r0, j).
-                for (i, v) in init.iter_mut().enumerate() {
-                    let r = r0 + i;
-                    if r >= j {
-                        *v = a[r * N + j];
-                    }
-                }
-            }
-            let acc = chunk_sum(s, N, init, r0, 0..j, |k| -s[k * N + j]);
-            s[j * N + r0..j * N + r0 + CHUNK].copy_from_slice(&acc);
-            r0 += CHUNK;
-        }
-        let out = &mut s[j * N + j..(j + 1) * N];
-        let d = out[0];
-        if !(d.finite() && d > T::zero()) {
+        let first = match (N - j) % CHUNK {
+            0 => CHUNK,
+            r => r,
+        };
+        let d = match first {
+            1 => cholesky_first::<T, N, 1>(src, s, j),
+            2 => cholesky_first::<T, N, 2>(src, s, j),
+            3 => cholesky_first::<T, N, 3>(src, s, j),
+            4 => cholesky_first::<T, N, 4>(src, s, j),
+            5 => cholesky_first::<T, N, 5>(src, s, j),
+            _ => cholesky_first::<T, N, CHUNK>(src, s, j),
+        };
+        let Some(d) = d else {
             return false;
-        }
-        let d = d.sqrt();
-        out[0] = d;
-        for o in out[1..].iter_mut() {
-            *o /= d;
+        };
+        let mut r0 = j + first;
+        while r0 < N {
+            let acc = cholesky_chunk::<T, N, CHUNK>(src, s, j, r0);
+            for (o, a) in s[j * N + r0..j * N + r0 + CHUNK].iter_mut().zip(acc) {
+                *o = a / d;
+            }
+            r0 += CHUNK;
         }
     }
     true
+}
+
+/// Rows `r0..r0 + K` of column `j` of [`cholesky_impl`] before the division
+/// by the pivot: the input's upper triangle (row `j`) minus the sums.
+#[inline(always)]
+fn cholesky_chunk<T: Real, const N: usize, const K: usize>(
+    src: Option<&[T]>,
+    s: &[T],
+    j: usize,
+    r0: usize,
+) -> [T; K] {
+    let a: &[T] = match src {
+        Some(a) => a,
+        None => s,
+    };
+    let init: [T; K] = core::array::from_fn(|i| a[(r0 + i) * N + j]);
+    chunk_sum_k::<T, K>(s, N, init, r0, 0..j, |k| -s[k * N + j])
+}
+
+/// The first chunk of column `j` (`K` rows from the diagonal): its pivot is
+/// tested (`None` unless finite and positive), its square root stored on
+/// the diagonal and returned, the chunk's other rows divided by it.
+#[inline(always)]
+fn cholesky_first<T: Real, const N: usize, const K: usize>(
+    src: Option<&[T]>,
+    s: &mut [T],
+    j: usize,
+) -> Option<T> {
+    let acc = cholesky_chunk::<T, N, K>(src, s, j, j);
+    let d = acc[0];
+    if !(d.finite() && d > T::zero()) {
+        return None;
+    }
+    let d = d.sqrt();
+    let out = &mut s[j * N + j..j * N + j + K];
+    out[0] = d;
+    for (o, a) in out[1..].iter_mut().zip(&acc[1..]) {
+        *o = *a / d;
+    }
+    Some(d)
 }
 
 /// `A^-1` from the factor `L` of [`cholesky`] (its lower triangle), into
