@@ -552,14 +552,32 @@ fn inverse_impl<T: Real, const N: usize>(src: Option<&[T]>, s: &mut [T]) {
     inverse_factor_impl::<T, N>(src, s);
     let s = &mut s[..N * N];
     for j in 0..N {
+        // Whole chunks above the diagonal's, then the diagonal's chunk cut
+        // at row j (the rows below it are the mirror's).
+        let last = (j / CHUNK) * CHUNK;
         let mut r0 = 0;
-        while r0 <= j {
-            let acc = chunk_sum(s, N, [T::zero(); CHUNK], r0, j..N, |k| s[k * N + j]);
-            s[j * N + r0..j * N + r0 + CHUNK].copy_from_slice(&acc);
+        while r0 < last {
+            vvt_chunk::<T, N, CHUNK>(s, j, r0);
             r0 += CHUNK;
+        }
+        match j - last {
+            0 => vvt_chunk::<T, N, 1>(s, j, last),
+            1 => vvt_chunk::<T, N, 2>(s, j, last),
+            2 => vvt_chunk::<T, N, 3>(s, j, last),
+            3 => vvt_chunk::<T, N, 4>(s, j, last),
+            4 => vvt_chunk::<T, N, 5>(s, j, last),
+            _ => vvt_chunk::<T, N, CHUNK>(s, j, last),
         }
     }
     mirror_slice::<T, N>(s);
+}
+
+/// Rows `r0..r0 + K` of column `j` of `A^-1 = V V^T` in [`inverse_impl`]:
+/// `sum_{k >= j} V[r, k] V[j, k]`, over `k` ascending.
+#[inline(always)]
+fn vvt_chunk<T: Real, const N: usize, const K: usize>(s: &mut [T], j: usize, r0: usize) {
+    let acc = chunk_sum_k::<T, K>(s, N, [T::zero(); K], r0, j..N, |k| s[k * N + j]);
+    s[j * N + r0..j * N + r0 + K].copy_from_slice(&acc);
 }
 
 /// The first half of [`inverse_impl`]: `V = L^-T` into the upper triangle
