@@ -62,6 +62,12 @@ impl Crc32 {
         has_zero
     }
 
+    /// Advances over one byte.
+    #[inline(always)]
+    pub(super) fn update_byte(&mut self, b: u8) {
+        self.0 = CRC_TABLES[0][((self.0 ^ b as u32) & 0xFF) as usize] ^ (self.0 >> 8);
+    }
+
     pub(super) const fn finalize(self) -> u32 {
         !self.0
     }

@@ -41,16 +41,32 @@ impl<'o> CobsWriter<'o> {
     /// Encodes `data`: each run of non-zero bytes is copied at once, a zero
     /// or a full block (254 bytes) closes the block.
     pub(super) fn write(&mut self, mut data: &[u8]) -> Result<(), EncodeError> {
-        while !data.is_empty() {
+        while let Some(&first) = data.first() {
+            if first == 0 {
+                // A 0x00 right away (the exact zeros of an information
+                // matrix): close the block, no search, no copy.
+                data = &data[1..];
+                self.close_block()?;
+                continue;
+            }
             // `code` is 1 + the bytes in the open block, below 0xFF here.
             let room = 0xFF - self.code as usize;
             let span = &data[..data.len().min(room)];
             let run = find_zero(span).unwrap_or(span.len());
             let end = self.pos + run;
-            self.out
+            let dst = self
+                .out
                 .get_mut(self.pos..end)
-                .ok_or(EncodeError::BufferTooSmall)?
-                .copy_from_slice(&span[..run]);
+                .ok_or(EncodeError::BufferTooSmall)?;
+            if run <= 8 {
+                // Short runs (between the 0x00 bytes of exact zeros) by
+                // hand: a copy call costs more than the bytes.
+                for (d, b) in dst.iter_mut().zip(&span[..run]) {
+                    *d = *b;
+                }
+            } else {
+                dst.copy_from_slice(&span[..run]);
+            }
             self.pos = end;
             self.code += run as u8;
             if run < span.len() {

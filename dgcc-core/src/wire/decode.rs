@@ -21,13 +21,15 @@ pub(super) fn scan_frame(body: &[u8]) -> Result<(usize, bool), WireError> {
             return Err(WireError::BadFraming);
         }
         if zero {
-            crc.update(&[0]);
+            crc.update_byte(0);
             len += 1;
         }
         let start = pos + 1;
         let end = start + code as usize - 1;
         let block = body.get(start..end).ok_or(WireError::BadFraming)?;
-        if crc.update(block) {
+        // An empty block (a lone 0x00 of the content, frequent in the
+        // exact zeros of an information matrix) costs no CRC call.
+        if !block.is_empty() && crc.update(block) {
             return Err(WireError::BadFraming);
         }
         len += block.len();
@@ -100,17 +102,41 @@ impl<'a> Decoded<'a> {
         self.fill_slow(dst)
     }
 
+    /// [`Decoded::fill`] across block boundaries (a scalar split by a
+    /// 0x00 of the content or a full block), a byte at a time: `dst` is a
+    /// few bytes, for which a copy call per run would cost more than the
+    /// bytes (the exact zeros of an information matrix make runs of empty
+    /// blocks).
     #[inline(never)]
     pub(super) fn fill_slow(&mut self, dst: &mut [u8]) -> Result<(), WireError> {
-        let mut at = 0;
-        while at < dst.len() {
-            let s = self.chunk(dst.len() - at)?;
-            dst.get_mut(at..at + s.len())
-                .ok_or(WireError::BadFraming)?
-                .copy_from_slice(s);
-            at += s.len();
+        for d in dst.iter_mut() {
+            *d = self.byte()?;
         }
         Ok(())
+    }
+
+    /// The next decoded byte ([`Decoded::chunk`] of one byte).
+    #[inline(always)]
+    fn byte(&mut self) -> Result<u8, WireError> {
+        loop {
+            if self.left > 0 {
+                let &b = self.src.get(self.pos).ok_or(WireError::BadFraming)?;
+                self.pos += 1;
+                self.left -= 1;
+                return Ok(b);
+            }
+            let &code = self.src.get(self.pos).ok_or(WireError::BadFraming)?;
+            if self.zero {
+                self.zero = false;
+                return Ok(0);
+            }
+            if code == 0 {
+                return Err(WireError::BadFraming);
+            }
+            self.pos += 1;
+            self.left = code as usize - 1;
+            self.zero = code < 0xFF;
+        }
     }
 
     pub(super) fn take<const K: usize>(&mut self) -> Result<[u8; K], WireError> {
