@@ -385,6 +385,38 @@ fn round_trip_special_values_and_zeros() {
     ));
 }
 
+/// The information matrix of a diagonal covariance (epoch 0): every
+/// off-diagonal an exact zero, i.e. runs of empty COBS blocks that the
+/// receiver decodes a scalar at a time; with negative zeros (bytes
+/// `00 00 00 80`, not a run) and zeros of `x` beside them, in both precisions.
+#[test]
+fn round_trip_exact_zeros_of_a_diagonal_information() {
+    fn check<T: WireScalar>() {
+        let mut m = message::<T, 18>(1, 0, 7);
+        for j in 0..18 {
+            for i in 0..18 {
+                if i != j {
+                    m.info[(i, j)] = T::zero();
+                }
+            }
+        }
+        m.info[(3, 5)] = -T::zero();
+        m.info[(5, 3)] = -T::zero();
+        for i in [0, 1, 2, 9, 17] {
+            m.x[i] = T::zero();
+        }
+        m.x[4] = -T::zero();
+        let f = frame(&m);
+        let got: Message<T, 18> = Receiver::<3>::new().receive(&f).unwrap();
+        assert!(bits_eq(&m, &got));
+        // And the same bytes as a plain COBS decoder sees.
+        let content = open(&f);
+        assert_eq!(close(&content), f);
+    }
+    check::<f32>();
+    check::<f64>();
+}
+
 #[test]
 fn postcard_and_standards_compatible() {
     // The payload is plain postcard: postcard's own COBS decoder and

@@ -115,6 +115,28 @@ impl<'a> Decoded<'a> {
         Ok(())
     }
 
+    /// Consumes the next `n` decoded bytes if they are all 0x00 coded as
+    /// empty blocks at a block boundary (an exact zero scalar: the 0x00
+    /// pending after the current block, if any, then one `0x01` code per
+    /// further byte, each followed by another code byte), leaving the state
+    /// [`Decoded::byte`] would have left; `false`, consuming nothing, for
+    /// anything else.
+    #[inline(always)]
+    fn zeros(&mut self, n: usize) -> bool {
+        if self.left != 0 || n == 0 {
+            return false;
+        }
+        let need = n - usize::from(self.zero);
+        match self.src.get(self.pos..self.pos + need + 1) {
+            Some(codes) if codes[..need].iter().all(|&c| c == 1) => {
+                self.pos += need;
+                self.zero = false;
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// The next decoded byte ([`Decoded::chunk`] of one byte).
     #[inline(always)]
     fn byte(&mut self) -> Result<u8, WireError> {
@@ -161,7 +183,11 @@ impl<'a> Decoded<'a> {
                 let (first, rest) = core::mem::take(&mut dst)
                     .split_first_mut()
                     .ok_or(WireError::BadFraming)?;
-                *first = self.scalar()?;
+                *first = if self.zeros(T::BYTES) {
+                    T::from_wire(T::Bytes::default())
+                } else {
+                    self.scalar()?
+                };
                 dst = rest;
                 continue;
             }
