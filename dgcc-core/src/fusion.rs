@@ -143,6 +143,33 @@ impl<T: Real, const N: usize> Message<T, N> {
         Ok(())
     }
 
+    /// [`Message::check_content`] of a message whose information matrix is
+    /// exactly the mirror of its upper triangle (the wire decoder writes it
+    /// so): the same verdict, without the finiteness pass over `info` when
+    /// the factorisation succeeds (a successful factorisation implies a
+    /// finite upper triangle, hence a finite mirror); on a failure that
+    /// pass tells a non-finite matrix from one not positive definite.
+    pub(crate) fn check_content_mirrored(&self) -> Result<(), Rejection> {
+        if !(crate::kernels::all_finite(self.x.as_slice()) && self.trace_p.finite()) {
+            return Err(Rejection::NonFinite);
+        }
+        let not_pd = |info: &SMatrix<T, N, N>| {
+            if crate::kernels::all_finite(info.as_slice()) {
+                Rejection::NotPositiveDefinite
+            } else {
+                Rejection::NonFinite
+            }
+        };
+        if self.trace_p <= T::zero() {
+            return Err(not_pd(&self.info));
+        }
+        let mut l = SMatrix::<T, N, N>::zeros();
+        if !cholesky_into(&self.info, &mut l) {
+            return Err(not_pd(&self.info));
+        }
+        Ok(())
+    }
+
     /// The part of [`Message::check_content`] before the factorisation:
     /// finite values and a positive trace. Fusion that factorises every
     /// information matrix anyway (dgcc-robust's containment test) runs

@@ -287,7 +287,8 @@ impl<const L: usize, S: KeyStore> Receiver<L, S> {
             self.keys.used(out.sender, key_id);
         }
         if content {
-            out.check_content().map_err(|e| match e {
+            // `parse_payload` mirrored the upper triangle it decoded.
+            out.check_content_mirrored().map_err(|e| match e {
                 Rejection::NonFinite => WireError::NonFinite,
                 _ => WireError::NotPositiveDefinite,
             })?;
