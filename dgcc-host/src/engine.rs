@@ -571,19 +571,14 @@ pub(crate) fn nearest_neighbours<T: dgcc_core::Real>(
 ) {
     let own = node.estimate().state.pos;
     heard.clear();
-    heard.extend(
-        messages
-            .iter()
-            .filter(|m| m.sender != node.id())
-            .map(|m| {
-                let mut d = T::zero();
-                for a in 0..3 {
-                    let e = m.x[a] - own[a];
-                    d += e * e;
-                }
-                (d, *m)
-            }),
-    );
+    heard.extend(messages.iter().filter(|m| m.sender != node.id()).map(|m| {
+        let mut d = T::zero();
+        for a in 0..3 {
+            let e = m.x[a] - own[a];
+            d += e * e;
+        }
+        (d, *m)
+    }));
     if heard.len() > LOCAL_NEIGHBOURS {
         heard.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(std::cmp::Ordering::Equal));
         heard.truncate(LOCAL_NEIGHBOURS);

@@ -87,8 +87,8 @@ mod timing;
 use dgcc_core::wire::WireScalar;
 
 use crate::dataset::Dataset;
-use crate::dispatch_uavs;
 use crate::dispatch::MAX_LOCAL_UAVS;
+use crate::dispatch_uavs;
 use crate::engine::{EngineError, Mode};
 
 pub use accuracy::rms3d_per_uav;
@@ -98,9 +98,9 @@ pub use csv::{drops_csv, estimates_csv};
 pub use error::SwarmError;
 use framed::{framed, framed_global};
 pub use link::{Fate, LinkModel};
+use member::Local;
 use membership::Schedule;
 pub use membership::{COUNTER_BLOCK, Coarse, MemberEvent};
-use member::Local;
 use memory::{memory, memory_global};
 pub use output::{EstimateRow, SwarmOutput};
 use plan::Plan;
