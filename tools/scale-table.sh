@@ -12,7 +12,7 @@ epochs="${1:-1500}"
 out="${OUT:-/tmp/dgcc-scale}"
 dgcc="$(cd "$(dirname "$0")/.." && pwd)/target/release/dgcc"
 mkdir -p "$out"
-printf '| L | mode | mean 3D error (m) | ANEES [95 % band] | per-UAV epoch p50 (us, f32, over the wire) |\n|---|---|---:|---:|---:|\n'
+printf '| L | mode | mean 3D error (m) | ANEES [95 %% band] | per-UAV epoch p50 (us, f32, over the wire) |\n|---|---|---:|---:|---:|\n'
 for l in 3 8 16 32; do
     ds="$out/ds-$l"
     if [[ $l == 3 ]]; then
