@@ -116,28 +116,11 @@ fn perfect_link_is_bit_identical_to_in_memory_fusion() {
     assert!(rms.iter().all(|r| *r < 10.0), "{rms:?}");
 }
 
-/// The first `uavs` UAVs of a dataset.
-fn first_uavs(ds: &Dataset, uavs: usize) -> Dataset {
-    let mut d = ds.clone();
-    d.meta.uavs = uavs;
-    d.meta.periods.retain(|p| p.uav.is_none_or(|u| u < uavs));
-    d.ub.retain(|r| r.uav < uavs);
-    d.uu.retain(|r| r.uav < uavs && r.peer < uavs);
-    d.init = d.init.map(|i| i[..uavs].to_vec());
-    d.alt = d
-        .alt
-        .map(|a| a.into_iter().filter(|r| r.uav < uavs).collect());
-    d.truth = d
-        .truth
-        .map(|t| t.into_iter().filter(|r| r.uav < uavs).collect());
-    d
-}
-
 #[test]
 fn any_swarm_size_runs_over_the_wire() {
     let ds = exp1(200);
     for uavs in [1, 2] {
-        let d = first_uavs(&ds, uavs);
+        let d = ds.first_uavs(uavs);
         let cfg = SwarmConfig::default();
         let framed = run_swarm::<f64>(&d, &cfg).unwrap();
         assert_eq!(framed.estimates.len(), 200 * uavs);

@@ -70,20 +70,6 @@ fn max_error(out: &SwarmOutput, ds: &Dataset, uav: usize, from: u32) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The first `uavs` UAVs of a dataset (as in tests/swarm.rs).
-fn first_uavs(ds: &Dataset, uavs: usize) -> Dataset {
-    let mut d = ds.clone();
-    d.meta.uavs = uavs;
-    d.meta.periods.retain(|p| p.uav.is_none_or(|u| u < uavs));
-    d.ub.retain(|r| r.uav < uavs);
-    d.uu.retain(|r| r.uav < uavs && r.peer < uavs);
-    d.init = d.init.map(|i| i[..uavs].to_vec());
-    d.truth = d
-        .truth
-        .map(|t| t.into_iter().filter(|r| r.uav < uavs).collect());
-    d
-}
-
 #[test]
 fn the_framed_swarm_with_events_equals_the_in_memory_one() {
     let ds = exp1();
@@ -151,7 +137,7 @@ fn a_joining_uav_reaches_twice_the_steady_error_in_60_s() {
 #[test]
 fn a_uav_that_leaves_costs_the_others_under_10_percent_and_nobody_diverges() {
     let ds = exp1();
-    let without = first_uavs(&ds, 2);
+    let without = ds.first_uavs(2);
     for algorithm in [Algorithm::DEkf, Algorithm::DgccAkf, Algorithm::DgccRobust] {
         let left = run_swarm::<f64>(
             &ds,

@@ -377,6 +377,26 @@ pub struct Dataset {
 }
 
 impl Dataset {
+    /// The dataset of its first `uavs` UAVs only: their rows, start, truth,
+    /// heights and per-UAV periods, the U-U rows among them (the same
+    /// flight without the others, e.g. to compare a swarm that lost a
+    /// member with one that never had it).
+    pub fn first_uavs(&self, uavs: usize) -> Dataset {
+        let mut d = self.clone();
+        d.meta.uavs = uavs.min(self.meta.uavs);
+        d.meta.periods.retain(|p| p.uav.is_none_or(|u| u < uavs));
+        d.ub.retain(|r| r.uav < uavs);
+        d.uu.retain(|r| r.uav < uavs && r.peer < uavs);
+        d.init = d.init.map(|i| i[..d.meta.uavs].to_vec());
+        d.alt = d
+            .alt
+            .map(|a| a.into_iter().filter(|r| r.uav < uavs).collect());
+        d.truth = d
+            .truth
+            .map(|t| t.into_iter().filter(|r| r.uav < uavs).collect());
+        d
+    }
+
     /// The lowest format version that holds the dataset's content:
     /// [`TIME_TAGS_FORMAT_VERSION`] when a U-B or U-U row has `t_meas_s`,
     /// else [`FAULTS_FORMAT_VERSION`] when it declares a fault, else 1

@@ -105,8 +105,10 @@ impl<T: Real + Send, const L: usize, const N: usize, const M: usize> Member<T, N
     }
 
     fn row(&self, epoch: u32, t_s: f64) -> Option<EstimateRow> {
-        let update = self.update.as_ref()?;
-        Some(estimate_row(&self.node, epoch, t_s, update))
+        let u = self.update.as_ref()?;
+        let e = self.node.estimate();
+        let (algo, id) = (self.node.algorithm(), self.node.id());
+        Some(estimate_row(algo, id, epoch, t_s, &e, u.ub, u.uu))
     }
 }
 
@@ -195,23 +197,15 @@ impl<T: Real + Send> Member<T, 6> for Local<T> {
             return None;
         }
         let e = self.node.estimate();
-        let f = |v: T| v.to_f64();
-        Some(EstimateRow {
-            algo: self.algorithm,
-            run: 0,
+        let id = usize::from(self.node.id());
+        Some(estimate_row(
+            self.algorithm,
+            id,
             epoch,
             t_s,
-            uav: usize::from(self.node.id()),
-            state: Kinematic {
-                pos: e.state.pos.map(f),
-                vel: e.state.vel.map(f),
-            },
-            pos_std_m: f(e.pos_std_m),
-            sigma_ub_m: self.ub.map(|g| f(g.sigma_m)),
-            sigma_uu_m: self.uu_group.map(|g| f(g.sigma_m)),
-            lambda_ub: self.ub.and_then(|g| g.lambda).map(f),
-            lambda_uu: self.uu_group.and_then(|g| g.lambda).map(f),
-            pos_cov_m2: e.pos_cov_m2.map(f),
-        })
+            &e,
+            self.ub,
+            self.uu_group,
+        ))
     }
 }

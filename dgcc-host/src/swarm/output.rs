@@ -1,9 +1,8 @@
 //! What a swarm run gives: the estimate rows, per-node counters and timing.
 
-use dgcc_core::{Algorithm, Kinematic, Real, UpdateReport};
+use dgcc_core::{Algorithm, Estimate, GroupReport, Kinematic, Real};
 
 use super::{NodeStats, Timing};
-use crate::dispatch::{HostNode, STATIONS};
 
 /// One row of `estimates.csv` (docs/formats.md), widened to `f64`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,30 +45,33 @@ pub struct SwarmOutput {
     pub timing: Vec<Timing>,
 }
 
-/// The estimate row of node `node` after its epoch.
-pub(super) fn estimate_row<T: Real, const L: usize, const N: usize, const M: usize>(
-    node: &HostNode<T, L, N, M>,
+/// The estimate row of UAV `uav` (algorithm `algo`) after its epoch: its
+/// own estimate `e` and the epoch's U-B and U-U group reports.
+pub(super) fn estimate_row<T: Real>(
+    algo: Algorithm,
+    uav: usize,
     epoch: u32,
     t_s: f64,
-    update: &UpdateReport<T, L, STATIONS>,
+    e: &Estimate<T>,
+    ub: Option<GroupReport<T>>,
+    uu: Option<GroupReport<T>>,
 ) -> EstimateRow {
-    let e = node.estimate();
     let f = |v: T| v.to_f64();
     EstimateRow {
-        algo: node.algorithm(),
+        algo,
         run: 0,
         epoch,
         t_s,
-        uav: node.id(),
+        uav,
         state: Kinematic {
             pos: e.state.pos.map(f),
             vel: e.state.vel.map(f),
         },
         pos_std_m: f(e.pos_std_m),
-        sigma_ub_m: update.ub.map(|g| f(g.sigma_m)),
-        sigma_uu_m: update.uu.map(|g| f(g.sigma_m)),
-        lambda_ub: update.ub.and_then(|g| g.lambda).map(f),
-        lambda_uu: update.uu.and_then(|g| g.lambda).map(f),
+        sigma_ub_m: ub.map(|g| f(g.sigma_m)),
+        sigma_uu_m: uu.map(|g| f(g.sigma_m)),
+        lambda_ub: ub.and_then(|g| g.lambda).map(f),
+        lambda_uu: uu.and_then(|g| g.lambda).map(f),
         pos_cov_m2: e.pos_cov_m2.map(f),
     }
 }
