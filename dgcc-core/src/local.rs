@@ -305,9 +305,10 @@ impl<T: Real, const K: usize, const B: usize, const M: usize> LocalNode<T, K, B,
         let r = self.inner.predict(epoch, t_s)?;
         self.t_s = t_s;
         self.cooperated = false;
-        if let PredictReport::Propagated { gap_s } = r {
-            // The dependent part propagates without Q (process noise is
-            // the own UAV's: independent).
+        if let (PredictReport::Propagated { gap_s }, true) = (r, self.split()) {
+            // Split CI: the dependent part propagates without Q (process
+            // noise is the own UAV's: independent). Without split CI it is
+            // not used, and not propagated.
             let mut no_q = *self.inner.params();
             no_q.sigma_qp = T::zero();
             no_q.sigma_qv = T::zero();
