@@ -359,12 +359,22 @@ pub struct RobustParams<T> {
     /// would let part of the bias in, epoch after epoch. It caps the
     /// link's weight at the posterior mean of its inverse variance ratio,
     /// `(1 - p) + p / fault_scale^2`. The reference station is left to the
-    /// epoch-by-epoch test. **Off by default**: it wins the persistent
-    /// faults of a few sigma (two faulty stations, `faults-multi` f-2st:
-    /// 17.8 m -> 3.3 m, 8-run screening) but self-confirms when the
-    /// geometry is weak (Exp. 2: 5.4 m against 4.0 m off; Exp. 4 with its
-    /// 10 deg mask: 25 m against 7.0 m), see docs/algorithm.md §11.1.
+    /// epoch-by-epoch test. On by default since 2026-12-22, with
+    /// `markov_gate`: it wins the persistent faults of a few sigma (two
+    /// faulty stations, `faults-multi` f-2st: 17.8 m -> 3.3 m, 8-run
+    /// screening); ungated it self-confirmed in weak geometry (Exp. 2:
+    /// 5.3 m against 4.0 m; Exp. 4 with its 10 deg mask: 24 m against
+    /// 7.0 m), see docs/algorithm.md §11.1.
     pub markov: bool,
+    /// `markov_gate` (with `markov`): a link's w-test feeds its fault chain
+    /// only when the epoch's other links alone fix the own position (at
+    /// least three single differences at full weight besides the link): the
+    /// w-test judges the link against the prediction, and only a prediction
+    /// the other links check can make that judgement a memory. Without it,
+    /// in a weak geometry (4 stations, a 10 deg mask) a state error along a
+    /// direction only one link sees reads as that link's fault, and the
+    /// chain holds the link out for as long as the state stays wrong.
+    pub markov_gate: bool,
     /// `markov`: probability per epoch that a healthy link becomes faulty,
     /// in (0, 1) (1e-3: one fault onset per 100 s of a link at 10 Hz).
     pub fault_onset: T,
@@ -378,7 +388,12 @@ pub struct RobustParams<T> {
     pub fault_scale: T,
     /// `manoeuvre`: when the median squared standardised innovation of the
     /// epoch's rows is far above its chi-square(1) value, inflate the own
-    /// UAV's block of the predicted covariance instead of R.
+    /// UAV's block of the predicted covariance instead of R. **Off by
+    /// default** since 2026-12-22: it had no measurable effect on the
+    /// simulated turns, and on the replay it reads the U-B anomaly of UAV1
+    /// (several stations at once, few stations) as a manoeuvre and lets it
+    /// in (UAV1's anomaly window 103 m with it, 20 m without; run 0),
+    /// see docs/algorithm.md §11.1.
     pub manoeuvre: bool,
     /// `containment`: down-weight a neighbour's fusion message whose UAV
     /// blocks disagree with the own estimate (Mahalanobis test).
@@ -438,11 +453,12 @@ impl<T: Real> Default for RobustParams<T> {
             persistent: true,
             joint_k0: T::lit(2.5),
             bias_alpha: T::lit(0.1),
-            markov: false,
+            markov: true,
+            markov_gate: true,
             fault_onset: T::lit(1e-3),
             fault_end: T::lit(0.01),
             fault_scale: T::lit(10.0),
-            manoeuvre: true,
+            manoeuvre: false,
             containment: true,
             link_alpha: T::lit(0.02),
             link_floor: T::lit(1.0),
@@ -518,6 +534,7 @@ impl<T: Real> RobustParams<T> {
             joint_k0: c(self.joint_k0),
             bias_alpha: c(self.bias_alpha),
             markov: self.markov,
+            markov_gate: self.markov_gate,
             fault_onset: c(self.fault_onset),
             fault_end: c(self.fault_end),
             fault_scale: c(self.fault_scale),

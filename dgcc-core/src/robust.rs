@@ -448,18 +448,23 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
         w_pe = tests.w_pe;
         if rp.markov {
             // This epoch's joint w of each link updates its fault probability,
-            // which caps its weight.
+            // which caps its weight; with `markov_gate`, only where the
+            // epoch's other links check the prediction (markov_identifiable).
+            let full = full_weight_sds::<T, B, M>(rows, &tests.w_st);
+            let fed = |own_full: bool| {
+                !rp.markov_gate || full.saturating_sub(usize::from(own_full)) >= IDENTIFIABLE_SDS
+            };
             for b in 0..B {
                 if markov_skip::<T, M, B>(rows, b) {
                     continue;
                 }
-                if let Some(t) = tests.t_st[b] {
+                if let (Some(t), true) = (tests.t_st[b], fed(tests.w_st[b] == T::one())) {
                     st_fault[b] = markov_update(st_fault[b], t, rp);
                 }
                 lower_to(&mut w_st[b], markov_weight(st_fault[b], rp));
             }
             for j in 0..L {
-                if let Some(t) = tests.t_pe[j] {
+                if let (Some(t), true) = (tests.t_pe[j], fed(false)) {
                     pe_fault[j] = markov_update(pe_fault[j], t, rp);
                 }
                 lower_to(&mut w_pe[j], markov_weight(pe_fault[j], rp));
@@ -900,6 +905,31 @@ fn hph_relative<T: Real, const N: usize, const M: usize>(
 /// at once; its faults stay with the joint test, epoch by epoch.
 fn markov_skip<T: Real, const M: usize, const B: usize>(rows: &Rows<T, M>, b: usize) -> bool {
     rows.reference.is_some_and(|r| usize::from(r) % B == b)
+}
+
+/// `markov_gate`: how many single differences the epoch's other links
+/// must have at full weight for a link's w-test to feed its fault chain:
+/// three, the number that fixes the own position without the prediction.
+/// The w-test judges a link against the prediction and the other rows; the
+/// chain turns that judgement into a memory, which is only sound when the
+/// prediction itself is checked. With fewer (a mask, lost stations, two
+/// stations set aside), an error of the prediction along a direction the
+/// other rows do not see (in a weak geometry the EKF is over-confident
+/// there) reads as a fault of the one link that sees it, and the chain
+/// would then hold that link out for as long as the state stays wrong.
+/// U-U rows are not counted: a common error of the whole swarm does not
+/// show in them.
+const IDENTIFIABLE_SDS: usize = 3;
+
+/// The epoch's single-difference stations (the reference excluded) whose
+/// weight `w` is 1.
+fn full_weight_sds<T: Real, const B: usize, const M: usize>(
+    rows: &Rows<T, M>,
+    w: &[T; B],
+) -> usize {
+    (rows.m_uu..rows.m)
+        .filter(|&i| w[(rows.link[i] as usize) % B] == T::one())
+        .count()
 }
 
 /// `*w = min(*w, c)`.

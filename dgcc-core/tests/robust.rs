@@ -429,7 +429,11 @@ fn biased_run(n: &mut Node3<f64>, from: u32, to: u32, bias: [f64; 6]) -> [f64; 6
 fn the_persistent_test_keeps_healthy_links_and_forgets_a_removed_bias() {
     // Noise-free and healthy for 300 epochs: no link is set aside and each
     // link's mean statistic stays inside its winsorisation bound.
-    let mut on = warm_swarm(Algorithm::DgccRobust, Params::default(), 100);
+    // The persistent test alone: the fault chain (markov, on by default)
+    // caps a healthy link at 0.9989, not 1, and is tested below.
+    let mut p = Params::default();
+    p.robust.markov = false;
+    let mut on = warm_swarm(Algorithm::DgccRobust, p, 100);
     let k1 = Params::<f64>::default().robust.k1;
     let w = biased_run(&mut on[0], 100, 400, [0.0; 6]);
     assert!(w.iter().all(|&v| v == 1.0), "healthy: {w:?}");
@@ -501,4 +505,56 @@ fn a_persistent_moderate_bias_stays_out_with_the_markov_chain() {
     // full weight and costs more than twice the error.
     assert!(off.0 > 0.5, "{off:?}");
     assert!(on.1 < 0.5 * off.1, "{on:?} vs {off:?}");
+}
+
+/// `markov_gate`: the fault chain learns from a link's w-test only while
+/// the other links alone fix the own position (three single differences at
+/// full weight besides it). UAV 0 with four stations (three single
+/// differences) and a +15 m step on station 3: the epoch-by-epoch test
+/// sets it aside, but the chain, which could not tell the link's fault from
+/// a state error along the one direction only that link checks, keeps its
+/// probability at the chain's prediction and does not hold the link out
+/// after the step. With six stations the same step drives it to
+/// certainty; with the gate off, four stations do as well. A healthy link
+/// sits at the chain's floor, a weight of 0.9989.
+#[test]
+fn the_fault_chain_learns_only_where_the_other_links_fix_the_position() {
+    let run = |gate: bool, keep: usize| {
+        let mut p = Params::default();
+        p.robust.markov_gate = gate;
+        let mut nodes = warm_swarm(Algorithm::DgccRobust, p, 100);
+        let n = &mut nodes[0];
+        let mut bias = [0.0; 6];
+        bias[3] = 15.0;
+        let mut w = [1.0; 6];
+        for k in 100..130 {
+            n.predict(k, k as f64 * 0.1).unwrap();
+            let (uu, ub) = faulted(k, bias, [0.0; 3]);
+            let ub: Vec<_> = ub.into_iter().filter(|o| o.station < keep).collect();
+            let rep = n.update(&uu, &ub).unwrap();
+            w = rep.robust.unwrap().station_weight;
+            let own = n.message().unwrap();
+            n.fuse(&[own]).unwrap();
+        }
+        (n.link_noise().station_fault, w)
+    };
+    let (p6, w6) = run(true, 6);
+    let (p4, w4) = run(true, 4);
+    let (p4_open, _) = run(false, 4);
+    println!("six stations {p6:?} {w6:?}\nfour {p4:?} {w4:?}\nfour, no gate {p4_open:?}");
+    assert!(p6[3] > 0.99, "{p6:?}");
+    assert!(w6[3] < 0.02, "{w6:?}");
+    assert!(p4_open[3] > 0.95, "{p4_open:?}");
+    // Without evidence every link's probability follows the chain's
+    // prediction from its healthy value towards the stationary 0.09: after
+    // 30 epochs 0.0258 (hand value: p_k = 0.0909 - (0.0909 - p_0) 0.989^k).
+    assert!(p4[3] < 0.05, "{p4:?}");
+    assert!((p4[3] - p4[1]).abs() < 1e-4, "{p4:?}");
+    // Every healthy non-reference station: the chain's floor.
+    for b in [1, 2, 4, 5] {
+        assert!(
+            p6[b] < 2e-3 && w6[b] > 0.998 && w6[b] < 1.0,
+            "{b}: {p6:?} {w6:?}"
+        );
+    }
 }

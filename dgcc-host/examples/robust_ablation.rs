@@ -1,12 +1,15 @@
-//! DGCC-Robust: ablation on exp1-faults and two extra fault families.
+//! DGCC-Robust: ablation on every scenario of `dgcc reproduce`.
 //!
 //! `cargo run --release -p dgcc-host --example robust_ablation -- [runs] [case]`
-//! with `case` one of `families` (the default: Exp. 1 and every fault
+//! with `case` one of `families` (the default: Exp. 1-4 and every fault
 //! family with the nine algorithms and the ablation variants, each mechanism
-//! switched from its default, `+links` on, the others off; the ablation,
-//! verdict and turn tables as Markdown), `ablation` (exp1-faults, each
-//! mechanism off with the others on, and all off), `replay`, `steps` (exp1 plus +15 m steps on UAV 3's ranges
-//! to BS1 and BS3 in [2000, 2500) and on BS0, the reference, in [3000, 3500)).
+//! switched from its default (`+links`, `+manoeuvre` on, the others off);
+//! the ablation, verdict and turn tables as Markdown), `screen [SCENARIO]`
+//! (D-EKF and dgcc-robust with its fault chain off, ungated, and with the
+//! manoeuvre test; UAVs pooled and per UAV, for quick checks), `ablation`
+//! (exp1-faults, each mechanism off with the others on, and all off),
+//! `replay`, `steps` (exp1 plus +15 m steps on UAV 3's ranges to BS1 and
+//! BS3 in [2000, 2500) and on BS0, the reference, in [3000, 3500)).
 //! Monte Carlo over `runs` independent simulations (common random numbers),
 //! printing the mean of RMS3D(t) per period for UAV 3 and for all UAVs.
 
@@ -45,7 +48,8 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             f(&mut r);
             r
         };
-        // links is off by default (docs/algorithm.md §11.1): its row turns it on.
+        // links and manoeuvre are off by default (docs/algorithm.md §11.1):
+        // their rows turn them on.
         v.push(variant(
             "+links",
             Algorithm::DgccRobust,
@@ -66,16 +70,20 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             Algorithm::DgccRobust,
             off(|r| r.persistent = false),
         ));
-        // markov is off by default too: its row turns it on.
         v.push(variant(
-            "+markov",
+            "-markov",
             Algorithm::DgccRobust,
-            off(|r| r.markov = true),
+            off(|r| r.markov = false),
         ));
         v.push(variant(
-            "-manoeuvre",
+            "-markov_gate",
             Algorithm::DgccRobust,
-            off(|r| r.manoeuvre = false),
+            off(|r| r.markov_gate = false),
+        ));
+        v.push(variant(
+            "+manoeuvre",
+            Algorithm::DgccRobust,
+            off(|r| r.manoeuvre = true),
         ));
         v.push(variant(
             "-containment",
@@ -186,8 +194,7 @@ fn family_variants() -> Vec<Candidate> {
 /// table; Markdown on stdout.
 fn families(runs: u32) -> Result<(), dgcc_host::Error> {
     let truth = trajectory::generate(&RoutePlan::paper(), 4000)?;
-    let mut scenarios = vec![Scenario::Exp1];
-    scenarios.extend(Scenario::FAULT_FAMILIES);
+    let scenarios = Scenario::ALL;
     let paper: Vec<&str> = Algorithm::ALL.iter().map(|a| a.name()).collect();
     let opts = McOptions {
         runs,
@@ -240,12 +247,91 @@ fn families(runs: u32) -> Result<(), dgcc_host::Error> {
     Ok(())
 }
 
+/// Screening of the fault chain on every scenario of `dgcc reproduce`
+/// (weak geometries included): D-EKF, dgcc-robust at its defaults, without
+/// `markov`, with `manoeuvre`, and with `markov` but without its gate; the
+/// mean 3D error per period, UAVs pooled and per UAV. `only` restricts it
+/// to one scenario by name.
+fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
+    let truth = trajectory::generate(&RoutePlan::paper(), 4000)?;
+    let on = RobustParams::<f64>::default();
+    let with = |f: fn(&mut RobustParams<f64>)| {
+        let mut r = on;
+        f(&mut r);
+        r
+    };
+    let cands = || {
+        vec![
+            variant("d-ekf", Algorithm::DEkf, on),
+            variant("dgcc-robust", Algorithm::DgccRobust, on),
+            variant("-markov", Algorithm::DgccRobust, with(|r| r.markov = false)),
+            variant(
+                "+manoeuvre",
+                Algorithm::DgccRobust,
+                with(|r| r.manoeuvre = true),
+            ),
+            variant(
+                "-markov_gate",
+                Algorithm::DgccRobust,
+                with(|r| r.markov_gate = false),
+            ),
+        ]
+    };
+    let opts = McOptions {
+        runs,
+        jobs: 0,
+        progress: false,
+    };
+    for sc in Scenario::ALL {
+        if only.is_some_and(|o| o != sc.name()) {
+            continue;
+        }
+        let task = scenario_task(sc, &truth, 1, SimConfig::default(), cands())?;
+        let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, None)?;
+        let rows = montecarlo::summarise(&task, &accs[0], "dgcc-robust", 1)?;
+        let mut periods: Vec<PeriodName> = Vec::new();
+        for r in &rows {
+            if !periods.contains(&r.period)
+                && r.period != turns::TURN
+                && r.period != turns::STRAIGHT
+            {
+                periods.push(r.period.clone());
+            }
+        }
+        for uav in [None, Some(0), Some(1), Some(2)] {
+            println!(
+                "\n{} ({runs} runs), mean RMS3D(t) in m, {}",
+                task.name,
+                uav.map_or("UAVs pooled".into(), |u| format!("UAV{}", u + 1))
+            );
+            let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
+            println!("| variant | {} |", names.join(" | "));
+            println!("|---|{}", "---|".repeat(periods.len()));
+            for v in &task.variants {
+                let cells: Vec<String> = periods
+                    .iter()
+                    .map(|p| {
+                        rows.iter()
+                            .find(|r| r.algo == v.name && r.uav == uav && &r.period == p)
+                            .map_or("-".into(), |r| format!("{:.2}", r.mean))
+                    })
+                    .collect();
+                println!("| {} | {} |", v.name, cells.join(" | "));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn main() -> Result<(), dgcc_host::Error> {
     let args: Vec<String> = std::env::args().collect();
     let runs: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
     let case = args.get(2).map_or("families", String::as_str);
     if case == "families" {
         return families(runs);
+    }
+    if case == "screen" {
+        return screen(runs, args.get(3).map(String::as_str));
     }
     let truth = trajectory::generate(&RoutePlan::paper(), 4500)?;
     let task = match case {
