@@ -26,7 +26,16 @@
 //!   the other links of the epoch (the own position's prediction counted
 //!   at 1/100 of its information), so that a bias too small for one epoch
 //!   is seen over many.
-//! * `manoeuvre`: if the median of the squared standardised innovations of
+//! * `markov` (with `joint_test`, the default): each link carries the
+//!   probability that it is faulty, a two-state hidden Markov chain observed
+//!   through its w-statistic (`N(0, 1)` healthy, `N(0, fault_scale^2)`
+//!   faulty), which caps its weight at `(1 - p) + p / fault_scale^2`, so a
+//!   fault of a few sigma stays out for as long as it lasts. With
+//!   `markov_gate` (the default) a link's statistic feeds its chain only
+//!   when the epoch's other full-weight links alone fix the own position
+//!   (three single differences besides it, `IDENTIFIABLE_SDS`); the reference
+//!   station stays with the epoch-by-epoch test.
+//! * `manoeuvre` (off by default): if the median of the squared standardised innovations of
 //!   all rows is above `manoeuvre_median`, the model is wrong, not the
 //!   links: the own UAV's 6-state block of the predicted covariance is
 //!   inflated by `f = min(median / manoeuvre_median, manoeuvre_max)` as

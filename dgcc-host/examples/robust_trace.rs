@@ -1,11 +1,14 @@
-//! Diagnostic trace of dgcc-robust's fault chain over a three-UAV dataset:
-//! per processed epoch in `[from, to)`, for one UAV, its position error
-//! (own block of the fused estimate against `truth.csv`), its prior and
-//! posterior position std, the manoeuvre inflation, and per link (stations,
-//! then peers) the final weight and the chain's fault probability.
+//! Diagnostic trace of dgcc-robust's fault chain (or of another cooperative
+//! algorithm, `algo=NAME`) over a three-UAV dataset: per processed epoch in
+//! `[from, to)`, for one UAV, a line with the epoch, its prior position std
+//! (`sdp`: the root of the trace of its 3x3 block of P-, m), the reference
+//! station, then for dgcc-robust the manoeuvre inflation and per link
+//! (stations `st`, then peers `pe`) `id:weight/fault probability`, then the
+//! east, north, up error (m, against `truth.csv`) of its local posterior
+//! (`local`) and of its fused estimate (`err`).
 //!
 //! ```text
-//! cargo run --release -p dgcc-host --example robust_trace -- DATASET UAV FROM TO [markov] [nogate]
+//! cargo run --release -p dgcc-host --example robust_trace -- DATASET UAV FROM TO [nogate] [algo=NAME]
 //! ```
 
 use std::path::Path;
@@ -18,7 +21,7 @@ use dgcc_host::engine::{Prepared, Start};
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 5 {
-        return Err("usage: robust_trace DATASET UAV FROM TO [markov] [nogate]".into());
+        return Err("usage: robust_trace DATASET UAV FROM TO [nogate] [algo=NAME]".into());
     }
     let ds = read_dataset(Path::new(&args[1])).map_err(|e| e.to_string())?;
     let who: usize = args[2].parse().map_err(|_| "UAV: 0-based")?;
@@ -28,7 +31,6 @@ fn main() -> Result<(), String> {
         rate_hz: ds.meta.rate_hz,
         ..Params::default()
     };
-    params.robust.markov = args.iter().any(|a| a == "markov");
     params.robust.markov_gate = !args.iter().any(|a| a == "nogate");
     if ds.meta.uavs != 3 {
         return Err("this trace serves three-UAV datasets".into());
@@ -36,11 +38,16 @@ fn main() -> Result<(), String> {
     let prep = Prepared::new(&ds, None).map_err(|e| e.to_string())?;
     let start = Start::from_dataset(&ds, &prep).map_err(|e| e.to_string())?;
     let initial: Vec<Kinematic<f64>> = start.states.clone();
+    let algo = args
+        .iter()
+        .find_map(|a| a.strip_prefix("algo="))
+        .map_or(Some(Algorithm::DgccRobust), Algorithm::from_name)
+        .ok_or("algo=NAME: an algorithm name")?;
     let mut nodes: Vec<HostNode<f64, 3, 18, 9>> = (0..3)
         .map(|i| {
             HostNode::new(
                 i,
-                Algorithm::DgccRobust,
+                algo,
                 params,
                 prep.site.clone(),
                 &initial,
@@ -92,6 +99,17 @@ fn main() -> Result<(), String> {
                             j, r.peer_weight[j], ln.peer_fault[j]
                         ));
                     }
+                }
+            }
+            if keep && uav == who {
+                if let Some(t) = truth(ep.epoch) {
+                    let x = node.state();
+                    line.push_str(&format!(
+                        " local {:.2} {:.2} {:.2}",
+                        x[3 * uav] - t[0],
+                        x[3 * uav + 1] - t[1],
+                        x[3 * uav + 2] - t[2]
+                    ));
                 }
             }
             if let Some(m) = node.message() {
