@@ -438,6 +438,23 @@ pub struct RobustParams<T> {
     pub manoeuvre_median: T,
     /// Largest covariance inflation factor of the manoeuvre mechanism, >= 1 (10).
     pub manoeuvre_max: T,
+    /// `input`: input estimation in the prediction (docs/algorithm.md
+    /// §11.1): each UAV's unmodelled acceleration, the scaled running sum
+    /// of the velocity corrections its predictions needed, applied as a
+    /// known input of the next prediction, so that a coordinated turn is
+    /// predicted instead of lagged.
+    pub input: bool,
+    /// `input`: the share of each epoch's velocity correction (over its
+    /// gap) that is added to the acceleration estimate, in (0, 1].
+    pub input_gain: T,
+    /// `input`: bound on each UAV's estimated acceleration, m/s^2, > 0 (20:
+    /// 2 g, beyond what the fixed-wing aircraft of this class pull).
+    pub input_max: T,
+    /// `input`: correlation time of a manoeuvre's acceleration, s, > 0 (20:
+    /// Singer's model; a coordinated 180-degree turn at 3.6 deg/s lasts
+    /// 50 s). Without a position fix the estimate decays by
+    /// `1 - gap / input_tau_s` per prediction.
+    pub input_tau_s: T,
     /// Containment chi-square level on one UAV's 6-state block, > 0 (16.81,
     /// the 99 % point of chi-square(6)); a block above it scales the
     /// message's CI weight by `level / d2`.
@@ -470,6 +487,10 @@ impl<T: Real> Default for RobustParams<T> {
             manoeuvre_median: T::lit(2.0),
             manoeuvre_max: T::lit(10.0),
             containment_chi2: T::lit(16.81),
+            input: true,
+            input_gain: T::lit(0.02),
+            input_max: T::lit(20.0),
+            input_tau_s: T::lit(20.0),
         }
     }
 }
@@ -479,13 +500,15 @@ pub const MAX_ROBUST_ITERATIONS: u8 = 10;
 
 impl<T: Real> RobustParams<T> {
     /// Every switch off: the robust update is then D-EKF's (a-priori R,
-    /// plain Fast CI); the ablation's baseline.
+    /// plain Fast CI, the constant-velocity prediction); the ablation's
+    /// baseline.
     pub fn all_off() -> Self {
         RobustParams {
             links: false,
             robust_weights: false,
             manoeuvre: false,
             containment: false,
+            input: false,
             ..Self::default()
         }
     }
@@ -519,7 +542,11 @@ impl<T: Real> RobustParams<T> {
             && pos(self.manoeuvre_median)
             && self.manoeuvre_max.finite()
             && self.manoeuvre_max >= T::one()
-            && pos(self.containment_chi2);
+            && pos(self.containment_chi2)
+            && pos(self.input_gain)
+            && self.input_gain <= T::one()
+            && pos(self.input_max)
+            && pos(self.input_tau_s);
         if ok { Ok(()) } else { Err(ConfigError::Robust) }
     }
 
@@ -550,6 +577,10 @@ impl<T: Real> RobustParams<T> {
             manoeuvre_median: c(self.manoeuvre_median),
             manoeuvre_max: c(self.manoeuvre_max),
             containment_chi2: c(self.containment_chi2),
+            input: self.input,
+            input_gain: c(self.input_gain),
+            input_max: c(self.input_max),
+            input_tau_s: c(self.input_tau_s),
         }
     }
 }

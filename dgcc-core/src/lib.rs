@@ -47,6 +47,7 @@ mod config;
 mod error;
 mod fmt;
 mod height;
+mod input;
 mod kernels;
 mod motion;
 mod node;
@@ -69,6 +70,7 @@ pub use config::{
 pub use error::{ConfigError, Error};
 pub use fusion::{Checked, CheckedRef, Incoming, Message, Rejection, Rejections};
 pub use height::{HeightDrop, HeightObs, HeightParams, HeightReport};
+pub use input::InputEstimate;
 pub use local::{
     CoopOutcome, CoopReport, CoopSkip, LocalMessage, LocalNode, Neighbour, NeighbourRejection,
     NeighbourRejections,

@@ -14,6 +14,7 @@ use crate::fusion::{
     containment_scale, fast_ci, fast_ci_scaled,
 };
 use crate::height::{HeightObs, HeightReport, Offset};
+use crate::input::InputEstimate;
 use crate::motion;
 use crate::noise;
 use crate::observation::{self, Guards, LinkReport, UbRange, UuRange};
@@ -180,6 +181,8 @@ pub struct Node<T, const L: usize, const N: usize, const B: usize, const M: usiz
     /// The height sensor's offset beside the state (unstarted until the
     /// first height observation).
     offset: Offset<T, N>,
+    /// dgcc-robust's `input`: each UAV's unmodelled acceleration.
+    input: InputEstimate<T, N>,
 }
 
 /// The type of a node for `L` UAVs and `B` stations:
@@ -261,6 +264,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             vb: VbState::default(),
             links: LinkNoise::new(params.s0_uu(), params.s0_ub()),
             offset: Offset::default(),
+            input: InputEstimate::default(),
         })
     }
 
@@ -278,7 +282,14 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
                     return Err(Error::TimeNotIncreasing);
                 }
                 let gap = t_s - t_prev;
+                let input = self.algorithm == Algorithm::DgccRobust && self.params.robust.input;
+                if input {
+                    self.input.learn(&self.x, &self.params.robust);
+                }
                 motion::predict(&mut self.x, &mut self.p, gap, &self.params);
+                if input {
+                    self.input.apply(&mut self.x, gap);
+                }
                 self.offset.predict(gap, &self.params.height);
                 PredictReport::Propagated { gap_s: gap }
             }
@@ -331,6 +342,7 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             &guards,
             self.reference,
         );
+        self.input.observed(rows.m - rows.m_uu);
         if links.reference.is_some() {
             if links.reference_changed {
                 trace!("uav {}: reference station changed", self.id);
@@ -983,6 +995,11 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
     /// VBAKF's statistics.
     pub fn vb_state(&self) -> &VbState<T, M> {
         &self.vb
+    }
+
+    /// dgcc-robust's `input` estimate of each UAV's unmodelled acceleration.
+    pub fn input_estimate(&self) -> &InputEstimate<T, N> {
+        &self.input
     }
 
     /// DGCC-Robust's per-link noise state.

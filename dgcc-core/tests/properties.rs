@@ -190,13 +190,15 @@ fn swarm_case<T: Real>(
     let mut params = Params::<T>::default();
     if algo == Algorithm::DgccRobust {
         // Every combination of the robust switches that default to a
-        // choice (links and manoeuvre off, the fault chain and its gate on)
-        // over the cases, from the seed's top bits.
+        // choice (links and manoeuvre off, the fault chain, its gate and
+        // the input estimation on)
+        // over the cases, from the seed's top five bits.
         let bits = seed >> 60;
         params.robust.links = bits & 1 != 0;
         params.robust.manoeuvre = bits & 2 != 0;
         params.robust.markov = bits & 4 == 0;
         params.robust.markov_gate = bits & 8 == 0;
+        params.robust.input = (seed >> 59) & 1 == 0;
     }
     let mut nodes: Vec<Node3<T>> = (0..3)
         .map(|i| Node3::new(i, algo, params, site.clone(), &init).unwrap())

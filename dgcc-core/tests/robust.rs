@@ -229,7 +229,10 @@ fn a_persistent_link_noise_is_learned_on_that_link_only() {
 fn a_manoeuvre_inflates_the_process_noise_not_the_links() {
     // Every range of UAV 0 is consistent with a position 6 m off the prior
     // (as after an unmodelled acceleration): all rows grow together.
-    let mut nodes = warm_swarm(Algorithm::DgccRobust, with_links(), 100);
+    // The manoeuvre test is off by default (docs/algorithm.md §11.1).
+    let mut p = with_links();
+    p.robust.manoeuvre = true;
+    let mut nodes = warm_swarm(Algorithm::DgccRobust, p, 100);
     let n = &mut nodes[0];
     let before = *n.link_noise();
     n.predict(100, 10.0).unwrap();

@@ -86,6 +86,11 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             off(|r| r.manoeuvre = true),
         ));
         v.push(variant(
+            "-input",
+            Algorithm::DgccRobust,
+            off(|r| r.input = false),
+        ));
+        v.push(variant(
             "-containment",
             Algorithm::DgccRobust,
             off(|r| r.containment = false),
@@ -265,6 +270,7 @@ fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
             variant("d-ekf", Algorithm::DEkf, on),
             variant("dgcc-robust", Algorithm::DgccRobust, on),
             variant("-markov", Algorithm::DgccRobust, with(|r| r.markov = false)),
+            variant("-input", Algorithm::DgccRobust, with(|r| r.input = false)),
             variant(
                 "+manoeuvre",
                 Algorithm::DgccRobust,
@@ -323,12 +329,66 @@ fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
     Ok(())
 }
 
+/// The turn table of one scenario (default Exp. 1) for S-EKF, D-EKF,
+/// dgcc-robust and dgcc-robust with input estimation at gains 0.02-0.5,
+/// with the mean 3D error per period (UAVs pooled).
+fn turn_screen(runs: u32, name: &str) -> Result<(), dgcc_host::Error> {
+    let truth = trajectory::generate(&RoutePlan::paper(), 4000)?;
+    let sc = Scenario::from_name(name)?;
+    let on = RobustParams::<f64>::default();
+    let mut cands = vec![
+        variant("s-ekf", Algorithm::SEkf, on),
+        variant("d-ekf", Algorithm::DEkf, on),
+        variant("dgcc-robust", Algorithm::DgccRobust, on),
+    ];
+    for g in [0.01, 0.02, 0.03, 0.05, 0.1, 0.2] {
+        let mut r = on;
+        r.input = true;
+        r.input_gain = g;
+        cands.push(variant(&format!("+input {g}"), Algorithm::DgccRobust, r));
+    }
+    let task = scenario_task(sc, &truth, 1, SimConfig::default(), cands)?;
+    let opts = McOptions {
+        runs,
+        jobs: 0,
+        progress: false,
+    };
+    let accs = montecarlo::monte_carlo(std::slice::from_ref(&task), &opts, None)?;
+    let rows = montecarlo::summarise(&task, &accs[0], "dgcc-robust", 1)?;
+    let tr = turns::turn_rows(&task, &accs[0])?;
+    println!("{}", turns::turns_md(&task.name, &tr, runs as usize));
+    let mut periods: Vec<PeriodName> = Vec::new();
+    for r in &rows {
+        if !periods.contains(&r.period) {
+            periods.push(r.period.clone());
+        }
+    }
+    let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
+    println!("| variant | {} |", names.join(" | "));
+    println!("|---|{}", "---|".repeat(periods.len()));
+    for v in &task.variants {
+        let cells: Vec<String> = periods
+            .iter()
+            .map(|p| {
+                rows.iter()
+                    .find(|r| r.algo == v.name && r.uav.is_none() && &r.period == p)
+                    .map_or("-".into(), |r| format!("{:.2}", r.mean))
+            })
+            .collect();
+        println!("| {} | {} |", v.name, cells.join(" | "));
+    }
+    Ok(())
+}
+
 fn main() -> Result<(), dgcc_host::Error> {
     let args: Vec<String> = std::env::args().collect();
     let runs: u32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
     let case = args.get(2).map_or("families", String::as_str);
     if case == "families" {
         return families(runs);
+    }
+    if case == "turns" {
+        return turn_screen(runs, args.get(3).map_or("exp1", String::as_str));
     }
     if case == "screen" {
         return screen(runs, args.get(3).map(String::as_str));

@@ -44,15 +44,7 @@ fn main() -> Result<(), String> {
         .map_or(Some(Algorithm::DgccRobust), Algorithm::from_name)
         .ok_or("algo=NAME: an algorithm name")?;
     let mut nodes: Vec<HostNode<f64, 3, 18, 9>> = (0..3)
-        .map(|i| {
-            HostNode::new(
-                i,
-                algo,
-                params,
-                prep.site.clone(),
-                &initial,
-            )
-        })
+        .map(|i| HostNode::new(i, algo, params, prep.site.clone(), &initial))
         .collect::<Result<_, _>>()
         .map_err(|e| format!("{e:?}"))?;
     let truth = |epoch: u32| {
@@ -102,6 +94,8 @@ fn main() -> Result<(), String> {
                 }
             }
             if keep && uav == who {
+                let acc = node.input_estimate().acceleration(uav);
+                line.push_str(&format!(" acc {:.2} {:.2}", acc[0], acc[1]));
                 if let Some(t) = truth(ep.epoch) {
                     let x = node.state();
                     line.push_str(&format!(
