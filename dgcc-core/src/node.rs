@@ -304,8 +304,8 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
     /// any (the height aid, [`crate::height`]): one more row, applied after
     /// the ranges, with the sensor's offset estimated beside the state. A
     /// height row alone (no usable range) still updates. Without a height
-    /// observation this is [`Node::update`] exactly (the offset is only
-    /// propagated).
+    /// observation this is [`Node::update`] exactly (a started offset
+    /// follows the range update through its cross-covariance).
     pub fn update_with_height(
         &mut self,
         uu: &[UuRange<T>],
@@ -453,8 +453,9 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
     /// prior takes its place, which is the spec's fallback, reported as a skip.
     ///
     /// A height observation is applied here, on the posterior of the range
-    /// rows (or on the prior when there were none); if the posterior then
-    /// fails its check, the offset returns to its prior too.
+    /// rows (or on the prior when there were none); without one, a started
+    /// offset is still mapped through the range update. If the posterior
+    /// then fails its check, the offset returns to its prior too.
     fn commit(
         &mut self,
         result: Result<(Posterior<T, N, M>, Option<Iterations>), SkipReason>,
@@ -464,7 +465,18 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
     ) {
         let offset_prior = self.offset;
         let result = match height {
-            None => result,
+            None => {
+                // No height row this epoch, but the range rows still move
+                // the state: the started offset's cross-covariance (and,
+                // through it, `b` and `s`) must follow the update, or `c`
+                // would be left against a covariance it no longer fits
+                // (`s - c^T P^-1 c` goes negative). Nothing to do while the
+                // offset is unstarted (the height aid off).
+                if let Ok((post, _)) = &result {
+                    self.offset.through_update(&self.p, p_new, &post.dx);
+                }
+                result
+            }
             Some(obs) => self.height_row(result, p_new, report, obs),
         };
         let result = result.and_then(|(post, it)| {

@@ -89,6 +89,29 @@ impl Dense {
     }
 }
 
+impl Dense {
+    /// Joint update with the single difference alone (an epoch without a
+    /// height row): `b` is not observed but moves through `Cov(x, b)`.
+    fn update_ranges(&mut self, r: [f64; 2], s0_ub: f64) {
+        let pos = [self.x[0], self.x[1], self.x[2]];
+        let rho = |s: [f64; 3]| {
+            ((pos[0] - s[0]).powi(2) + (pos[1] - s[1]).powi(2) + (pos[2] - s[2]).powi(2)).sqrt()
+        };
+        let (r0, r1) = (rho(STATIONS[0]), rho(STATIONS[1]));
+        let mut h = SMatrix::<f64, 1, 7>::zeros();
+        for a in 0..3 {
+            h[(0, a)] = (pos[a] - STATIONS[0][a]) / r0 - (pos[a] - STATIONS[1][a]) / r1;
+        }
+        let z = (r[0] - r[1]) - (r0 - r1);
+        let rm = 2.0 * s0_ub;
+        let s = (h * self.p * h.transpose())[(0, 0)] + rm;
+        let k = self.p * h.transpose() / s;
+        self.x += k * z;
+        let a = M7::identity() - k * h;
+        self.p = a * self.p * a.transpose() + k * k.transpose() * rm;
+    }
+}
+
 fn ranges(k: usize) -> [f64; 2] {
     // A truth slightly off the start, so the innovations are not zero.
     let t = 0.1 * k as f64;
@@ -485,4 +508,105 @@ fn vertical_error_f32(
         (f64::from(b), f64::from(s))
     };
     (sum / count, [off(0), off(1), off(2)])
+}
+
+/// `s - c^T P^-1 c` of a 3-UAV node (the augmented covariance's Schur
+/// complement; `None` before the offset starts).
+fn schur(n: &dgcc_core::node!(f64, 3, 6)) -> Option<f64> {
+    let (_, s) = n.height_offset()?;
+    let c = n.height_cross_covariance()?;
+    let ch = nalgebra::Cholesky::new(*n.covariance())?;
+    Some(s - c.dot(&ch.solve(c)))
+}
+
+/// The regression of `covariances_stay_valid` (seed 738353, loss 0.87,
+/// D-AKF): an epoch with ranges but no height row used to leave `c` at its
+/// prior while P shrank (UAV 1 at epoch 1: the Schur complement went from
+/// +15.0 after the prediction to -112 after the update). Every step of
+/// the run now keeps it non-negative.
+#[test]
+fn a_range_update_without_a_height_row_moves_the_offset() {
+    let (seed, loss, std) = (738_353u64, 0.872_217_029_278_109_4, 0.1);
+    type N3 = dgcc_core::node!(f64, 3, 6);
+    let init = initial::<f64>();
+    let mut nodes: Vec<N3> = (0..3)
+        .map(|u| Node::new(u, Algorithm::DAkf, Params::default(), site(), &init).unwrap())
+        .collect();
+    let mut rng = Rng::new(seed);
+    let ok = |v: Option<f64>, s: f64| v.is_none_or(|v| v >= -1e-9 * s.max(1.0));
+    let (mut without_height, mut checked) = (0, 0);
+    for k in 0..60u32 {
+        let t = 0.1 * f64::from(k);
+        let obs = observe(k, &mut rng, 2.0, 1.5, k % 7 == 3);
+        let mut msgs = Vec::new();
+        for (u, n) in nodes.iter_mut().enumerate() {
+            n.predict(k, t).unwrap();
+            let keep = |r: &mut Rng| r.uniform() >= loss;
+            let ubs: Vec<_> = obs.ub[u]
+                .iter()
+                .copied()
+                .filter(|_| keep(&mut rng))
+                .collect();
+            let uus: Vec<_> = obs.uu[u]
+                .iter()
+                .copied()
+                .filter(|_| keep(&mut rng))
+                .collect();
+            let h = keep(&mut rng).then(|| HeightObs {
+                u_m: truth(u, t).pos[2] + std * rng.normal(),
+                std_m: std,
+            });
+            let rep = n.update_with_height(&uus, &ubs, h).unwrap();
+            let s = n.height_offset().map_or(1.0, |(_, s)| s);
+            assert!(ok(schur(n), s), "epoch {k} uav {u}: update {:?}", schur(n));
+            if h.is_none() && rep.outcome == UpdateOutcome::Updated && n.height_offset().is_some() {
+                without_height += 1;
+            }
+            checked += 1;
+            if let Some(m) = n.message() {
+                msgs.push(m);
+            }
+        }
+        for (u, n) in nodes.iter_mut().enumerate() {
+            n.fuse(&msgs).unwrap();
+            let s = n.height_offset().map_or(1.0, |(_, s)| s);
+            assert!(ok(schur(n), s), "epoch {k} uav {u}: fusion {:?}", schur(n));
+        }
+    }
+    assert!(without_height > 10, "{without_height} of {checked}");
+}
+
+/// An epoch with the single difference and no height row, between two
+/// with both, against the dense joint update of `[x; b]`: the range row
+/// moves `b`, `s` and `c` through the cross-covariance.
+#[test]
+fn range_rows_without_height_equal_the_joint_augmented_update() {
+    let params = Params::default();
+    for algo in [Algorithm::DEkf, Algorithm::DAkf] {
+        let mut n = node(algo, params);
+        let mut d = Dense::new(&params);
+        let heights = [Some(507.5), None, Some(506.9), None];
+        for (k, h) in heights.iter().enumerate() {
+            if k > 0 {
+                d.predict(0.1, &params);
+            }
+            n.predict(k as u32, 0.1 * k as f64).unwrap();
+            let obs = h.map(|u_m| HeightObs { u_m, std_m: 1.5 });
+            let rep = n.update_with_height(&[], &ub(ranges(k)), obs).unwrap();
+            assert_eq!(rep.outcome, UpdateOutcome::Updated);
+            match h {
+                Some(z) => d.update(ranges(k), *z, 2.25, params.s0_ub()),
+                None => d.update_ranges(ranges(k), params.s0_ub()),
+            }
+            if algo == Algorithm::DEkf {
+                assert_matches(&n, &d, 1e-9, &format!("epoch {k}"));
+            }
+            let (_, s) = n.height_offset().unwrap();
+            let c = n.height_cross_covariance().unwrap();
+            let p6: SMatrix<f64, 6, 6> = *n.covariance();
+            let ch = nalgebra::Cholesky::new(p6).unwrap();
+            assert!(s - c.dot(&ch.solve(c)) >= -1e-9, "{algo:?} epoch {k}");
+            n.fuse(&[]).unwrap();
+        }
+    }
 }
