@@ -22,8 +22,9 @@
 //!
 //! One module each: `checksum` (the CRC-32), `cobs` (the COBS writer),
 //! `encode` (frames out), `decode` (frames in: COBS, CRC, payload),
-//! `keys` (the key stores) and `receiver` (the replay-protected receiving
-//! end); this file holds the sizes, the scalar trait, the key and the
+//! `keys` (the key stores), `peek` (a frame's sender, epoch and first
+//! states before the decode: [`peek_sender`], [`peek`]) and `receiver`
+//! (the replay-protected receiving end); this file holds the sizes, the scalar trait, the key and the
 //! error and counter types.
 
 mod checksum;
@@ -31,11 +32,13 @@ mod cobs;
 mod decode;
 mod encode;
 mod keys;
+mod peek;
 mod receiver;
 
 pub use decode::blank;
 pub use encode::{Signer, encode, encode_signed, encode_signed_with_id};
 pub use keys::{KeyError, KeyId, KeyStore, KeyTable, SwarmKey};
+pub use peek::{Peek, peek, peek_sender};
 pub use receiver::{KeyedReceiver, Receiver};
 
 use crate::fusion::{Checked, Message, Rejection};
