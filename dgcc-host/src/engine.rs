@@ -561,27 +561,52 @@ fn run_coop<const L: usize, const N: usize, const M: usize>(
 }
 
 /// The messages a local-state node uses, into `heard` as (squared
-/// distance, message): the others' (not its own id), the nearest
-/// [`LOCAL_NEIGHBOURS`] by its own position estimate when it hears more
-/// (ties keep the order of arrival).
+/// distance, message): of the messages of its epoch from the other UAVs
+/// (not its own id, not another epoch), the nearest [`LOCAL_NEIGHBOURS`]
+/// by its own position estimate, nearest first ([`nearer`]; ties keep the
+/// order of arrival). The swarm's framed nodes decode only the frames of
+/// these messages (`swarm::framed`), with the same rule on the frames'
+/// peeked heads ([`distance2`], [`nearer`]).
 pub(crate) fn nearest_neighbours<T: dgcc_core::Real>(
     node: &LocalHostNode<T>,
     messages: &[dgcc_core::Message<T, 6>],
     heard: &mut Vec<(T, dgcc_core::Message<T, 6>)>,
 ) {
     let own = node.estimate().state.pos;
+    let (id, epoch) = (node.id(), node.epoch());
     heard.clear();
-    heard.extend(messages.iter().filter(|m| m.sender != node.id()).map(|m| {
-        let mut d = T::zero();
-        for a in 0..3 {
-            let e = m.x[a] - own[a];
-            d += e * e;
-        }
-        (d, *m)
-    }));
-    if heard.len() > LOCAL_NEIGHBOURS {
-        heard.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(std::cmp::Ordering::Equal));
-        heard.truncate(LOCAL_NEIGHBOURS);
+    heard.extend(
+        messages
+            .iter()
+            .filter(|m| m.sender != id && m.epoch == epoch)
+            .map(|m| (distance2(&own, &[m.x[0], m.x[1], m.x[2]]), *m)),
+    );
+    // A stable sort: equal distances keep the order of arrival.
+    heard.sort_by(|a, b| nearer(a.0, b.0));
+    heard.truncate(LOCAL_NEIGHBOURS);
+}
+
+/// The squared distance from `own` to `pos`, m^2 (ENU m), as
+/// [`nearest_neighbours`] orders the neighbours.
+pub(crate) fn distance2<T: dgcc_core::Real>(own: &[T; 3], pos: &[T; 3]) -> T {
+    let mut d = T::zero();
+    for a in 0..3 {
+        let e = pos[a] - own[a];
+        d += e * e;
+    }
+    d
+}
+
+/// The order of [`nearest_neighbours`] on squared distances: the smaller
+/// first, a non-finite one (an overflow) after every finite one; a total
+/// order.
+pub(crate) fn nearer<T: dgcc_core::Real>(a: T, b: T) -> std::cmp::Ordering {
+    use std::cmp::Ordering;
+    match (a.finite(), b.finite()) {
+        (true, true) => a.partial_cmp(&b).unwrap_or(Ordering::Equal),
+        (true, false) => Ordering::Less,
+        (false, true) => Ordering::Greater,
+        (false, false) => Ordering::Equal,
     }
 }
 

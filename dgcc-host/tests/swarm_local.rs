@@ -1,14 +1,20 @@
 //! The local-state mode as a swarm over the wire (`dgcc swarm --mode
 //! local`, docs/algorithm.md §13): the framed swarm against the in-memory
 //! one and against `dgcc run --mode local`, swarms beyond the global
-//! mode's eight UAVs, and membership (a UAV that joins from a coarse start,
-//! one that leaves, a restart).
+//! mode's eight UAVs, membership (a UAV that joins from a coarse start,
+//! one that leaves, a restart), and the nearest-first decode (a node
+//! decodes only the frames of the neighbours it uses, with the estimates
+//! of a node that decodes every frame).
 
 use dgcc_core::Algorithm;
+use dgcc_core::wire::WireScalar;
 use dgcc_host::dataset::Dataset;
+use dgcc_host::dispatch::LOCAL_NEIGHBOURS;
 use dgcc_host::engine::{self, Mode, Prepared, Start};
 use dgcc_host::sim::{Pattern, Scenario, SimConfig, UuLinks, simulate, simulate_swarm};
-use dgcc_host::swarm::{MemberEvent, SwarmConfig, SwarmOutput, run_in_memory, run_swarm};
+use dgcc_host::swarm::{
+    KeyMode, LinkModel, MemberEvent, SwarmConfig, SwarmOutput, run_in_memory, run_swarm,
+};
 
 const MASTER: [u8; 32] = [0x5C; 32];
 
@@ -112,8 +118,9 @@ fn swarms_beyond_eight_run_over_the_wire_in_local_mode_only() {
     assert_bit_identical(&framed, &memory);
     assert_eq!(framed.estimates.len(), 16 * 120);
     for n in &framed.nodes {
-        // Every frame of the 15 others arrives (perfect link) and is accepted.
-        assert_eq!(n.accepted, 15 * 120, "{n:?}");
+        // Every frame of the 15 others arrives (perfect link): the nearest
+        // 8 are decoded and accepted, the other 7 skipped.
+        assert_eq!((n.accepted, n.skipped), (8 * 120, 7 * 120), "{n:?}");
         assert_eq!(n.wire.total(), 0);
     }
     let err = mean_error(&framed, &ds, &(0..16).collect::<Vec<_>>(), 60, 120);
@@ -182,5 +189,112 @@ fn in_local_mode_a_joiner_converges_and_disturbs_nobody_and_a_leaver_costs_nothi
         }
         let r = mean_error(&restarted, &ds, &[1], window.0, window.1);
         assert!(r <= 2.0 * steady_err, "{r} vs {steady_err}");
+    }
+}
+
+/// The swarm of `cfg` run twice, decoding only the nearest neighbours'
+/// frames (the default) and decoding every frame: the same estimates bit
+/// for bit and the same fusions; every delivered frame accepted, refused
+/// or (only in the first) skipped.
+fn nearest_against_all<T: WireScalar + Send>(
+    ds: &Dataset,
+    cfg: &SwarmConfig,
+) -> (SwarmOutput, SwarmOutput) {
+    let nearest = run_swarm::<T>(ds, cfg).unwrap();
+    let all = run_swarm::<T>(
+        ds,
+        &SwarmConfig {
+            decode_all: true,
+            ..cfg.clone()
+        },
+    )
+    .unwrap();
+    assert_bit_identical(&nearest, &all);
+    for (a, b) in nearest.nodes.iter().zip(&all.nodes) {
+        assert_eq!(
+            (a.epochs, a.not_fused, a.fusion, a.update_skipped, a.link),
+            (b.epochs, b.not_fused, b.fusion, b.update_skipped, b.link),
+            "{cfg:?}"
+        );
+        assert_eq!(
+            a.link.delivered,
+            a.accepted + a.wire.total() + a.skipped,
+            "{a:?}"
+        );
+        assert_eq!(b.link.delivered, b.accepted + b.wire.total(), "{b:?}");
+        assert_eq!(b.skipped, 0);
+        assert!(a.max_decoded <= b.max_decoded);
+    }
+    (nearest, all)
+}
+
+#[test]
+fn local_nodes_decode_only_the_frames_of_the_neighbours_they_use() {
+    // 16 UAVs of the search pattern, whose neighbours change as the lines
+    // cross; perfect link, f32 and f64, unsigned and signed.
+    fn check<T: WireScalar + Send>(ds: &Dataset) {
+        for key in [None, Some(MASTER)] {
+            let cfg = SwarmConfig {
+                key,
+                ..local(Algorithm::DgccAkf, vec![])
+            };
+            let (nearest, all) = nearest_against_all::<T>(ds, &cfg);
+            for (a, b) in nearest.nodes.iter().zip(&all.nodes) {
+                // At most K = 8 frames decoded per node and epoch (the 8
+                // nearest of the 15 that arrive), all accepted; the
+                // decode of every frame accepts all 15.
+                assert!(a.max_decoded as usize <= LOCAL_NEIGHBOURS, "{a:?}");
+                assert_eq!(
+                    (a.accepted, a.skipped, a.wire.total()),
+                    (8 * 150, 7 * 150, 0)
+                );
+                assert_eq!((b.accepted, b.max_decoded), (15 * 150, 15));
+            }
+        }
+    }
+    let ds = search(16, 150);
+    check::<f32>(&ds);
+    check::<f64>(&ds);
+}
+
+#[test]
+fn over_a_lossy_link_the_nearest_first_decode_changes_no_estimate() {
+    // Loss, late frames (up to 2 epochs), duplicates and flipped bits;
+    // unsigned, one swarm key and per-sender keys; a restart with its
+    // persisted counters.
+    let ds = search(16, 150);
+    let link = LinkModel {
+        seed: 5,
+        loss: 0.1,
+        latency: 0.1,
+        max_latency_epochs: 2,
+        duplicate: 0.1,
+        corrupt: 0.05,
+        corrupt_bits: 2,
+    };
+    let restart = MemberEvent::Restart {
+        uav: 3,
+        epoch: 70,
+        persisted: true,
+    };
+    for (key, keys) in [
+        (None, KeyMode::Swarm),
+        (Some(MASTER), KeyMode::Swarm),
+        (Some(MASTER), KeyMode::PerSender),
+    ] {
+        let cfg = SwarmConfig {
+            link,
+            key,
+            keys,
+            ..local(Algorithm::DgccRobust, vec![restart])
+        };
+        let (nearest, all) = nearest_against_all::<f32>(&ds, &cfg);
+        let skipped: u32 = nearest.nodes.iter().map(|n| n.skipped).sum();
+        let decoded =
+            |o: &SwarmOutput| -> u32 { o.nodes.iter().map(|n| n.accepted + n.wire.total()).sum() };
+        // A good part of the frames is never decoded, and the refusals
+        // the nearest-first decode still sees are a subset.
+        assert!(skipped > decoded(&nearest) / 2, "{skipped}");
+        assert!(decoded(&nearest) < decoded(&all));
     }
 }

@@ -82,6 +82,11 @@ pub struct SwarmArgs {
     /// docs/algorithm.md §13).
     #[arg(long, default_value = "global", value_parser = parse_mode)]
     pub mode: Mode,
+    /// Local mode: decode every frame that arrives (by default a node
+    /// decodes only the frames of the neighbours it uses, and counts the
+    /// others as skipped); the estimates are the same.
+    #[arg(long)]
+    pub decode_all: bool,
     /// Membership changes (comma separated or repeated): join:UAV@EPOCH
     /// (absent before, coarse start at it), leave:UAV@EPOCH (absent from
     /// it on), restart:UAV@EPOCH (memory lost, replay state persisted),
@@ -154,6 +159,7 @@ impl SwarmArgs {
             impersonate: self.impersonate.clone(),
             events: self.events.clone(),
             mode: self.mode,
+            decode_all: self.decode_all,
             coarse: Coarse {
                 pos_std_m: self.coarse_pos_std,
                 vel_std_m_s: self.coarse_vel_std,
@@ -180,7 +186,7 @@ fn ms(d: Duration) -> f64 {
 pub fn drops_table(nodes: &[NodeStats]) -> String {
     use std::fmt::Write as _;
     let mut s = String::from(
-        "uav  epochs  sent  accepted  not_fused | link: lost late dup corrupt | wire: framing crc tag keyid retired dim replay stale dup other | fuse: stale dup other\n",
+        "uav  epochs  sent  accepted  skipped  not_fused | link: lost late dup corrupt | wire: framing crc tag keyid retired dim replay stale dup other | fuse: stale dup other\n",
     );
     for n in nodes {
         let (l, w, f) = (&n.link, &n.wire, &n.fusion);
@@ -188,11 +194,12 @@ pub fn drops_table(nodes: &[NodeStats]) -> String {
         let fuse_other = f.unknown_sender + f.future + f.non_finite + f.not_positive_definite;
         let _ = writeln!(
             s,
-            "{:>3}  {:>6}  {:>4}  {:>8}  {:>9} | {:>10} {:>4} {:>3} {:>7} | {:>13} {:>3} {:>3} {:>5} {:>7} {:>3} {:>6} {:>5} {:>3} {:>5} | {:>11} {:>3} {:>5}",
+            "{:>3}  {:>6}  {:>4}  {:>8}  {:>7}  {:>9} | {:>10} {:>4} {:>3} {:>7} | {:>13} {:>3} {:>3} {:>5} {:>7} {:>3} {:>6} {:>5} {:>3} {:>5} | {:>11} {:>3} {:>5}",
             n.uav,
             n.epochs,
             n.sent,
             n.accepted,
+            n.skipped,
             n.not_fused,
             l.lost,
             l.delayed,

@@ -63,6 +63,13 @@ pub struct SwarmConfig {
     /// The paper's global-state nodes, or local-state nodes
     /// (docs/algorithm.md §13: messages of one UAV's state, any swarm size).
     pub mode: Mode,
+    /// Local mode: decode every frame that arrives, as before the nearest
+    /// first decode (by default a local node decodes only the frames of the
+    /// neighbours it will use, known from their first bytes, and skips the
+    /// rest, [`super::NodeStats::skipped`]). The estimates are the same
+    /// either way; the cost of decoding all grows with the swarm. No effect
+    /// in global mode, which uses every message.
+    pub decode_all: bool,
 }
 
 impl Default for SwarmConfig {
@@ -79,6 +86,7 @@ impl Default for SwarmConfig {
             events: Vec::new(),
             coarse: Coarse::default(),
             mode: Mode::Global,
+            decode_all: false,
         }
     }
 }

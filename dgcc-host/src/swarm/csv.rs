@@ -47,13 +47,14 @@ pub fn drops_csv(nodes: &[NodeStats]) -> String {
 link_offered,link_lost,link_delayed,link_duplicated,link_corrupted,link_delivered,link_in_flight_at_end,\
 wire_bad_framing,wire_bad_crc,wire_wrong_format,wire_wrong_dimension,wire_bad_tag,wire_unknown_sender,\
 wire_unknown_key_id,wire_retired_key,wire_replayed,wire_non_finite,wire_not_positive_definite,wire_stale,wire_duplicate,\
-fuse_unknown_sender,fuse_stale,fuse_future,fuse_duplicate,fuse_non_finite,fuse_not_positive_definite\n",
+fuse_unknown_sender,fuse_stale,fuse_future,fuse_duplicate,fuse_non_finite,fuse_not_positive_definite,\
+skipped,max_decoded\n",
     );
     for n in nodes {
         let (l, w, f) = (&n.link, &n.wire, &n.fusion);
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             n.uav,
             n.epochs,
             n.sent,
@@ -88,6 +89,8 @@ fuse_unknown_sender,fuse_stale,fuse_future,fuse_duplicate,fuse_non_finite,fuse_n
             f.duplicate,
             f.non_finite,
             f.not_positive_definite,
+            n.skipped,
+            n.max_decoded,
         );
     }
     s

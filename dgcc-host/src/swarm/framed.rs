@@ -13,12 +13,12 @@ use dgcc_core::wire::{
 
 use super::air::{Down, Up, air};
 use super::config::member_key;
-use super::member::{Global, Member};
+use super::member::{Global, Member, Nearest};
 use super::membership::Schedule;
 use super::plan::{Plan, Rows};
 use super::stats::count_fusion;
 use super::{EstimateRow, KeyMode, NodeStats, SwarmConfig, SwarmError, SwarmOutput, Timing};
-use crate::engine::ProcessedEpoch;
+use crate::engine::{ProcessedEpoch, distance2, nearer};
 
 /// Sends [`Up::Failed`] unless the node finished.
 struct FailGuard {
@@ -236,6 +236,7 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, Mb: Member<T, N>>(
         samples: Vec::with_capacity(epochs.len()),
     };
     let mut messages = Vec::with_capacity(2 * uavs);
+    let mut work = NearestWork::default();
     // Receiver drops and acceptances of the nodes before a restart.
     let mut wire_before = WireDrops::ZERO;
     let mut accepted_before = 0u32;
@@ -351,15 +352,28 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, Mb: Member<T, N>>(
             )));
         }
 
-        // Phase 2: decode, fuse, estimate.
+        // Phase 2: decode (every frame, or only the nearest neighbours'
+        // of a local node), fuse, estimate.
         let t1 = Instant::now();
         messages.clear();
         messages.extend(own);
-        for f in &arrived.frames {
-            if let Ok(m) = receiver.receive::<T, N>(f) {
-                messages.push(m);
+        let decoded = match node.nearest().filter(|_| !cfg.decode_all) {
+            Some(near) => {
+                let (decoded, skipped) =
+                    receive_nearest(receiver, &arrived.frames, &near, &mut work, &mut messages);
+                stats.skipped = stats.skipped.saturating_add(skipped);
+                decoded
             }
-        }
+            None => {
+                for f in &arrived.frames {
+                    if let Ok(m) = receiver.receive::<T, N>(f) {
+                        messages.push(m);
+                    }
+                }
+                arrived.frames.len() as u32
+            }
+        };
+        stats.max_decoded = stats.max_decoded.max(decoded);
         let fused = node.fuse(&messages).map_err(filter)?;
         let row = node.row(epoch, t_s);
         timing.samples.push(phase1 + t1.elapsed());
@@ -374,6 +388,145 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, Mb: Member<T, N>>(
         stats,
         timing,
     })
+}
+
+/// A frame of the epoch that [`receive_nearest`] may decode: its index in
+/// the arrivals, its claimed sender and its squared distance from the
+/// node, m^2, all as its first bytes say ([`wire::peek`]).
+struct Candidate<T> {
+    at: usize,
+    sender: u8,
+    d2: T,
+}
+
+/// A candidate's decode: not decoded yet (`None`), or the message the
+/// receiver accepted (`Some(None)` when it refused the frame).
+type Outcome<T, const N: usize> = Option<Option<Message<T, N>>>;
+
+/// The buffers of [`receive_nearest`], kept from epoch to epoch.
+struct NearestWork<T, const N: usize> {
+    /// In order of arrival.
+    candidates: Vec<Candidate<T>>,
+    /// Per candidate, in the same order.
+    outcome: Vec<Outcome<T, N>>,
+    /// Candidate indices, nearest first.
+    order: Vec<usize>,
+    /// Candidates per claimed sender.
+    per_sender: Vec<u8>,
+}
+
+impl<T, const N: usize> Default for NearestWork<T, N> {
+    fn default() -> Self {
+        NearestWork {
+            candidates: Vec::new(),
+            outcome: Vec::new(),
+            order: Vec::new(),
+            per_sender: vec![0; 256],
+        }
+    }
+}
+
+/// Phase 2's decode for a node that uses only the nearest messages of its
+/// epoch ([`Member::nearest`], local mode): it pushes onto `messages`
+/// exactly the messages that [`crate::engine::nearest_neighbours`] picks
+/// from a decode of every frame, nearest first, decoding as few frames as
+/// it can. Returns (frames decoded, frames skipped). The first bytes of
+/// every frame are read ([`wire::peek`]: sender, epoch, position; COBS
+/// undone that far only) and
+///
+/// * a frame whose first bytes do not read as a frame of this kind is
+///   decoded (it is refused, counted by reason; accepted, it is kept as a
+///   candidate all the same);
+/// * a frame claiming the node's own id or another epoch is skipped (the
+///   node would not use it);
+/// * the others, the candidates, are decoded nearest first by their peeked
+///   position (ties in order of arrival) until `near.keep` are accepted,
+///   each after any candidate that arrived before it claiming the same
+///   sender (so that the receiver's per-sender replay and epoch tables see
+///   them in order of arrival, as in a decode of every frame); the rest
+///   are skipped.
+///
+/// A peek is a hint: what is used is what the receiver accepted, so an
+/// accepted frame's sender, epoch and position are the peeked ones, and a
+/// frame whose peek lied is refused by the decode and its place goes to
+/// the next. The receiver sees only the frames decoded: its tables do not
+/// advance on skipped frames. For a sender whose counter and epoch only
+/// increase (every honest member, a restart with its persisted counters)
+/// that changes no verdict on its later frames; for one whose counter went
+/// back (a reboot without them, a member posing as another under one swarm
+/// key) a node that skipped its frames can accept one that a node
+/// decoding everything would refuse as replayed.
+fn receive_nearest<T: WireScalar, const L: usize, const N: usize>(
+    receiver: &mut Rx<L>,
+    frames: &[Vec<u8>],
+    near: &Nearest<T>,
+    work: &mut NearestWork<T, N>,
+    messages: &mut Vec<Message<T, N>>,
+) -> (u32, u32) {
+    let NearestWork {
+        candidates,
+        outcome,
+        order,
+        per_sender,
+    } = work;
+    candidates.clear();
+    outcome.clear();
+    per_sender.fill(0);
+    let (mut decoded, mut skipped) = (0u32, 0u32);
+    for (at, f) in frames.iter().enumerate() {
+        let (sender, epoch, pos, done) = match wire::peek::<T, 3>(f) {
+            Some(h) if usize::from(h.n) == N => (h.sender, h.epoch, h.x, None),
+            _ => {
+                decoded += 1;
+                match receiver.receive::<T, N>(f) {
+                    Ok(m) if N >= 3 => (m.sender, m.epoch, [m.x[0], m.x[1], m.x[2]], Some(m)),
+                    _ => continue,
+                }
+            }
+        };
+        if sender == near.id || epoch != near.epoch {
+            skipped += u32::from(done.is_none());
+            continue;
+        }
+        per_sender[usize::from(sender)] = per_sender[usize::from(sender)].saturating_add(1);
+        candidates.push(Candidate {
+            at,
+            sender,
+            d2: distance2(&near.pos, &pos),
+        });
+        outcome.push(done.map(Some));
+    }
+    order.clear();
+    order.extend(0..candidates.len());
+    // A stable sort: equal distances keep the order of arrival.
+    order.sort_by(|&a, &b| nearer(candidates[a].d2, candidates[b].d2));
+    let mut decode = |i: usize, outcome: &mut Vec<Outcome<T, N>>| {
+        if outcome[i].is_none() {
+            decoded += 1;
+            outcome[i] = Some(receiver.receive::<T, N>(&frames[candidates[i].at]).ok());
+        }
+    };
+    let mut kept = 0;
+    for &i in order.iter() {
+        if kept == near.keep {
+            break;
+        }
+        let s = candidates[i].sender;
+        if per_sender[usize::from(s)] > 1 {
+            for (j, c) in candidates.iter().enumerate().take(i) {
+                if c.sender == s {
+                    decode(j, outcome);
+                }
+            }
+        }
+        decode(i, outcome);
+        if let Some(Some(m)) = outcome[i] {
+            messages.push(m);
+            kept += 1;
+        }
+    }
+    skipped += outcome.iter().filter(|o| o.is_none()).count() as u32;
+    (decoded, skipped)
 }
 
 /// The global-state swarm ([`framed`] with [`Global`] nodes).

@@ -11,7 +11,7 @@ use dgcc_core::{
 use super::output::estimate_row;
 use super::plan::Plan;
 use super::{EstimateRow, SwarmConfig, SwarmError};
-use crate::dispatch::{HostNode, LocalHostNode, STATIONS};
+use crate::dispatch::{HostNode, LOCAL_NEIGHBOURS, LocalHostNode, STATIONS};
 
 /// What one fusion did, for the node's account ([`super::NodeStats`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -22,6 +22,21 @@ pub(crate) struct Fused {
     pub rejected: Rejections,
     /// The fusion fell back to the local posterior.
     pub fallback: bool,
+}
+
+/// The messages a local-state node uses at its epoch ([`Member::nearest`]):
+/// of those of `epoch` from the other UAVs (not `id`), the `keep` nearest
+/// to `pos`, nearest first ([`crate::engine::nearest_neighbours`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Nearest<T> {
+    /// The node's id (its own messages are not used).
+    pub id: u8,
+    /// The node's epoch (messages of another epoch are not used).
+    pub epoch: u32,
+    /// The node's own position estimate, ENU m.
+    pub pos: [T; 3],
+    /// How many it uses, at most.
+    pub keep: usize,
 }
 
 /// A swarm member's filter, sending messages of dimension `D`.
@@ -45,6 +60,15 @@ pub(crate) trait Member<T: Real, const D: usize>: Sized + Send {
 
     /// The message to broadcast, if the filter has one.
     fn message(&self) -> Option<Message<T, D>>;
+
+    /// What the filter will use of this epoch's messages, asked after
+    /// [`Member::update`] and before [`Member::fuse`], so that a node
+    /// decodes only those frames: `None` (the default) every message that
+    /// arrives; `Some` the nearest few of the epoch
+    /// ([`crate::engine::nearest_neighbours`]).
+    fn nearest(&self) -> Option<Nearest<T>> {
+        None
+    }
 
     /// Fuses the epoch's messages (the own one may be among them).
     fn fuse(&mut self, messages: &[Message<T, D>]) -> Result<Fused, Error>;
@@ -115,9 +139,10 @@ impl<T: Real + Send, const L: usize, const N: usize, const M: usize> Member<T, N
 /// The local-state node (docs/algorithm.md §13): its own 6-state, the
 /// U-U ranges used with the neighbours' messages by covariance
 /// intersection in the update (plain CI: split CI's second frame is not
-/// sent over the swarm's link). Of the messages that arrive it uses the
-/// nearest [`crate::dispatch::LOCAL_NEIGHBOURS`] by its own estimate, as
-/// `dgcc run --mode local` does.
+/// sent over the swarm's link). Of the messages of its epoch that arrive it
+/// uses the nearest [`LOCAL_NEIGHBOURS`] by its own estimate, as `dgcc run
+/// --mode local` does ([`Member::nearest`]: the framed node decodes only
+/// their frames).
 pub(crate) struct Local<T> {
     node: LocalHostNode<T>,
     algorithm: Algorithm,
@@ -164,6 +189,15 @@ impl<T: Real + Send> Member<T, 6> for Local<T> {
 
     fn message(&self) -> Option<Message<T, 6>> {
         self.node.message()
+    }
+
+    fn nearest(&self) -> Option<Nearest<T>> {
+        Some(Nearest {
+            id: self.node.id(),
+            epoch: self.node.epoch(),
+            pos: self.node.estimate().state.pos,
+            keep: LOCAL_NEIGHBOURS,
+        })
     }
 
     fn fuse(&mut self, messages: &[Message<T, 6>]) -> Result<Fused, Error> {

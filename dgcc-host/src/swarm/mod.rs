@@ -19,7 +19,12 @@
 //!    frames of earlier epochs that were late (those first, in order of
 //!    sending);
 //! 3. every node decodes each arrival with its own receiver, fuses its own
-//!    message with the accepted ones and reports its estimate.
+//!    message with the accepted ones and reports its estimate. A
+//!    local-state node decodes only the frames of the neighbours it will
+//!    use, found from the frames' first bytes ([`dgcc_core::wire::peek`]),
+//!    and counts the others as skipped ([`NodeStats::skipped`]); the
+//!    messages it uses are those of a decode of every frame
+//!    ([`SwarmConfig::decode_all`]).
 //!
 //! A late frame has missed its epoch: when it arrives the receiver refuses
 //! it as [`wire::WireError::Stale`] if a newer message of its sender has

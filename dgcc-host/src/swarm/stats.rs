@@ -40,6 +40,14 @@ pub struct NodeStats {
     pub accepted: u32,
     /// Frames its receiver refused, by reason.
     pub wire: WireDrops,
+    /// Frames it did not decode (local mode, [`super::SwarmConfig::decode_all`]
+    /// off): from a peer that is not among its nearest neighbours of the
+    /// epoch, of another epoch, or claiming its own id, as their first
+    /// bytes say (`wire::peek`). Neither accepted nor refused: with `accepted`
+    /// and `wire` they account for every frame delivered.
+    pub skipped: u32,
+    /// The most frames it decoded in one epoch (accepted or refused).
+    pub max_decoded: u32,
     /// Decoded messages its filter refused to fuse, by reason.
     pub fusion: Rejections,
     /// Neighbour messages of an epoch that were not fused, whatever the
