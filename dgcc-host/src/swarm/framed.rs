@@ -353,11 +353,15 @@ fn node_thread<T: WireScalar, const L: usize, const N: usize, Mb: Member<T, N>>(
         }
 
         // Phase 2: decode (every frame, or only the nearest neighbours'
-        // of a local node), fuse, estimate.
+        // of a local node when more frames arrived than it uses: with at
+        // most that many there is nothing to skip), fuse, estimate.
         let t1 = Instant::now();
         messages.clear();
         messages.extend(own);
-        let decoded = match node.nearest().filter(|_| !cfg.decode_all) {
+        let nearest = node
+            .nearest()
+            .filter(|n| !cfg.decode_all && arrived.frames.len() > n.keep);
+        let decoded = match nearest {
             Some(near) => {
                 let (decoded, skipped) =
                     receive_nearest(receiver, &arrived.frames, &near, &mut work, &mut messages);
@@ -427,7 +431,9 @@ impl<T, const N: usize> Default for NearestWork<T, N> {
 }
 
 /// Phase 2's decode for a node that uses only the nearest messages of its
-/// epoch ([`Member::nearest`], local mode): it pushes onto `messages`
+/// epoch ([`Member::nearest`], local mode), when more frames arrived than
+/// it uses (`near.keep`; with fewer, every frame is decoded, as there is
+/// nothing to skip): it pushes onto `messages`
 /// exactly the messages that [`crate::engine::nearest_neighbours`] picks
 /// from a decode of every frame, nearest first, decoding as few frames as
 /// it can. Returns (frames decoded, frames skipped). The first bytes of
