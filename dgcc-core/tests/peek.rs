@@ -227,27 +227,27 @@ fn peek_all(bytes: &[u8]) -> Result<(), TestCaseError> {
     let _ = wire::peek::<f64, 0>(bytes);
     let _ = wire::peek::<f32, 255>(bytes);
     if let Ok(m) = Receiver::<256>::new().receive::<f32, 6>(bytes) {
-        let h = wire::peek::<f32, 6>(bytes);
-        prop_assert!(h.is_some_and(|h| {
+        let agrees = wire::peek::<f32, 6>(bytes).is_some_and(|h| {
             h.sender == m.sender
                 && h.epoch == m.epoch
                 && h.x
                     .iter()
                     .zip(m.x.iter())
                     .all(|(a, b)| a.to_bits() == b.to_bits())
-        }));
+        });
+        prop_assert!(agrees, "the peek disagrees with the decode");
         prop_assert_eq!(wire::peek_sender(bytes), Some(m.sender));
     }
     if let Ok(m) = Receiver::<256>::with_key(Key::new(&KEY)).receive::<f64, 6>(bytes) {
-        let h = wire::peek::<f64, 6>(bytes);
-        prop_assert!(h.is_some_and(|h| {
+        let agrees = wire::peek::<f64, 6>(bytes).is_some_and(|h| {
             h.sender == m.sender
                 && h.epoch == m.epoch
                 && h.x
                     .iter()
                     .zip(m.x.iter())
                     .all(|(a, b)| a.to_bits() == b.to_bits())
-        }));
+        });
+        prop_assert!(agrees, "the peek disagrees with the decode");
         prop_assert_eq!(wire::peek_sender(bytes), Some(m.sender));
     }
     Ok(())
