@@ -136,9 +136,11 @@ mod tests {
     /// estimate is the running sum `a_k = a_{k-1} + gain (dv / gap)`, by hand.
     #[test]
     fn the_estimate_is_the_scaled_sum_of_corrections() {
-        let mut rp = RobustParams::<f64>::default();
-        rp.input_gain = 0.5;
-        rp.input_max = 20.0;
+        let rp = RobustParams::<f64> {
+            input_gain: 0.5,
+            input_max: 20.0,
+            ..Default::default()
+        };
         let mut ie = InputEstimate::<f64, 6>::default();
         let mut x = SVector::<f64, 6>::zeros();
         x[3] = 90.0;
