@@ -455,6 +455,17 @@ pub struct RobustParams<T> {
     /// 50 s). Without a position fix the estimate decays by
     /// `1 - gap / input_tau_s` per prediction.
     pub input_tau_s: T,
+    /// `ici`: fuse by sequential Inverse Covariance Intersection (Noack et
+    /// al. 2017) instead of Fast CI: tighter than CI when the unknown
+    /// correlation comes from common information, with its weight found by
+    /// a search (`ici_steps` evaluations per message, each two 18 x 18
+    /// factorisations and two inversions). Containment scales a suspect
+    /// message's information instead of its CI weight. Off by default: see
+    /// docs/algorithm.md §11.1 for what it buys and costs.
+    pub ici: bool,
+    /// `ici`: evaluations of the golden-section search for each message's
+    /// weight, 2..=32 (12: the weight to about 0.005).
+    pub ici_steps: u8,
     /// Containment chi-square level on one UAV's 6-state block, > 0 (16.81,
     /// the 99 % point of chi-square(6)); a block above it scales the
     /// message's CI weight by `level / d2`.
@@ -491,6 +502,8 @@ impl<T: Real> Default for RobustParams<T> {
             input_gain: T::lit(0.02),
             input_max: T::lit(20.0),
             input_tau_s: T::lit(20.0),
+            ici: false,
+            ici_steps: 12,
         }
     }
 }
@@ -546,7 +559,8 @@ impl<T: Real> RobustParams<T> {
             && pos(self.input_gain)
             && self.input_gain <= T::one()
             && pos(self.input_max)
-            && pos(self.input_tau_s);
+            && pos(self.input_tau_s)
+            && (2..=32).contains(&self.ici_steps);
         if ok { Ok(()) } else { Err(ConfigError::Robust) }
     }
 
@@ -581,6 +595,8 @@ impl<T: Real> RobustParams<T> {
             input_gain: c(self.input_gain),
             input_max: c(self.input_max),
             input_tau_s: c(self.input_tau_s),
+            ici: self.ici,
+            ici_steps: self.ici_steps,
         }
     }
 }

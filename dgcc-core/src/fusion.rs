@@ -375,6 +375,200 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
     Ok(x)
 }
 
+/// Sequential Inverse Covariance Intersection (Noack, Sijs, Reinhardt and
+/// Hanebeck 2017), dgcc-robust's `ici` switch (docs/algorithm.md §11.1).
+/// For two estimates `a` (the running fused one, starting from the own
+/// local posterior `x_own = own.x`, `P_a = p_own`, `Y_a = own.info`) and
+/// `b` (a neighbour's message, its information scaled by `scale(sender)`
+/// in `[0, 1]`, as [`fast_ci_scaled`] scales its weight; 0 leaves it out),
+/// with `G = (w P_a + (1 - w) P_b)^-1`:
+/// `Y = Y_a + Y_b - G` and `x = x_a + Y^-1 (Y_b - (1 - w) G)(x_b - x_a)`;
+/// `w` in `[0, 1]` minimises `tr Y^-1` by a golden-section search of
+/// `steps` evaluations (the endpoints, which keep one of the two, are
+/// candidates too). By the convexity of the matrix inverse,
+/// `G <= w Y_a + (1 - w) Y_b`, so `Y >= (1 - w) Y_a + w Y_b`: the result is
+/// at least as tight as a covariance intersection and SPD whenever the two
+/// are. Messages are taken one at a time in the order given. A step whose
+/// matrices do not factorise (rounding) leaves the running estimate as it
+/// was and gives that message weight 0.
+///
+/// Reports through `weights` the own term's share (the product of the `w`
+/// of the steps) and each fused message's `1 - w`; maps `carry` (a
+/// cross-covariance with the state, e.g. the height offset's) through each
+/// step's gain on the running estimate, `carry <- Y^-1 (Y_a - w G) carry`.
+/// Writes the fused covariance into `p` and returns the fused state.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
+    own: &Message<T, N>,
+    p_own: &SMatrix<T, N, N>,
+    others: impl Iterator<Item = &'a Message<T, N>>,
+    scale: impl Fn(usize) -> T,
+    steps: u8,
+    mut weights: impl FnMut(usize, T),
+    carry: &mut SVector<T, N>,
+    p: &mut SMatrix<T, N, N>,
+) -> Result<SVector<T, N>, FastCiFailure> {
+    let mut x_a = own.x;
+    let mut y_a = own.info;
+    let mut p_a = *p_own;
+    let mut w_own = T::one();
+    // Work matrices: the message's (scaled) information and covariance,
+    // and the trial factor.
+    let mut y_b = SMatrix::<T, N, N>::zeros();
+    let mut p_b = SMatrix::<T, N, N>::zeros();
+    let mut g = SMatrix::<T, N, N>::zeros();
+    let mut yf = SMatrix::<T, N, N>::zeros();
+    for o in others {
+        let c = scale(o.sender as usize);
+        // A scale that is 0 or NaN leaves the message out.
+        if c.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
+            weights(o.sender as usize, T::zero());
+            continue;
+        }
+        y_b.copy_from(&o.info);
+        if c < T::one() {
+            y_b *= c;
+        }
+        symmetrize(&mut y_b);
+        p_b.copy_from(&y_b);
+        if !cholesky(&mut p_b) {
+            weights(o.sender as usize, T::zero());
+            continue;
+        }
+        invert_cholesky(&mut p_b);
+        // tr Y(w)^-1; +inf where a factorisation fails. Leaves G in `g`
+        // and the factor of Y in `yf` for the last w evaluated.
+        let eval = |w: T, g: &mut SMatrix<T, N, N>, yf: &mut SMatrix<T, N, N>| -> T {
+            let inf = T::one() / T::zero();
+            for ((gv, a), b) in g.iter_mut().zip(p_a.iter()).zip(p_b.iter()) {
+                *gv = w * *a + (T::one() - w) * *b;
+            }
+            symmetrize(g);
+            if !cholesky(g) {
+                return inf;
+            }
+            invert_cholesky(g);
+            for (((f, a), b), gv) in yf.iter_mut().zip(y_a.iter()).zip(y_b.iter()).zip(g.iter()) {
+                *f = *a + *b - *gv;
+            }
+            symmetrize(yf);
+            if !cholesky(yf) {
+                return inf;
+            }
+            let mut v = *yf;
+            inverse_factor_cholesky(&mut v);
+            let mut tr = T::zero();
+            for j in 0..N {
+                for i in 0..=j {
+                    tr += v[(i, j)] * v[(i, j)];
+                }
+            }
+            if tr.finite() { tr } else { inf }
+        };
+        // Golden-section search on [0, 1]; the endpoints are the two
+        // estimates alone (tr P_b at w = 1, tr P_a at w = 0).
+        let tr_a = p_a.trace();
+        let tr_b = p_b.trace();
+        let (mut best_w, mut best_f) = if tr_b < tr_a {
+            (T::one(), tr_b)
+        } else {
+            (T::zero(), tr_a)
+        };
+        let r = T::lit(0.618_033_988_749_894_8);
+        let (mut lo, mut hi) = (T::zero(), T::one());
+        let mut x1 = hi - r * (hi - lo);
+        let mut x2 = lo + r * (hi - lo);
+        let mut f1 = eval(x1, &mut g, &mut yf);
+        let mut f2 = eval(x2, &mut g, &mut yf);
+        for (w, f) in [(x1, f1), (x2, f2)] {
+            if f < best_f {
+                best_w = w;
+                best_f = f;
+            }
+        }
+        for _ in 2..steps.max(2) {
+            if f1 < f2 {
+                hi = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = hi - r * (hi - lo);
+                f1 = eval(x1, &mut g, &mut yf);
+                if f1 < best_f {
+                    best_w = x1;
+                    best_f = f1;
+                }
+            } else {
+                lo = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = lo + r * (hi - lo);
+                f2 = eval(x2, &mut g, &mut yf);
+                if f2 < best_f {
+                    best_w = x2;
+                    best_f = f2;
+                }
+            }
+        }
+        let w = best_w;
+        // The final factorisations at the chosen interior weight (the
+        // search's last evaluation need not be at it).
+        let ok = w > T::zero() && w < T::one() && eval(w, &mut g, &mut yf).finite();
+        if w == T::zero() {
+            // The message alone would not tighten the own estimate.
+            weights(o.sender as usize, T::zero());
+            continue;
+        }
+        if w == T::one() {
+            // The message is tighter than the running estimate in trace:
+            // keep the message (a consistent estimate in its own right).
+            for j in 0..N {
+                // carry <- 0: the message does not depend on the own estimate.
+                carry[j] = T::zero();
+            }
+            x_a = o.x;
+            y_a.copy_from(&y_b);
+            p_a.copy_from(&p_b);
+            w_own = T::zero();
+            weights(o.sender as usize, T::one());
+            continue;
+        }
+        if !ok {
+            weights(o.sender as usize, T::zero());
+            continue;
+        }
+        // g = G, yf = factor of Y. The gains: K_b = Y_b - (1 - w) G on
+        // (x_b - x_a), K_a = Y_a - w G on the carried cross-covariance.
+        let mut d = SVector::<T, N>::zeros();
+        let mut ca = SVector::<T, N>::zeros();
+        let one_w = T::one() - w;
+        for j in 0..N {
+            let dj = o.x[j] - x_a[j];
+            let cj = carry[j];
+            for i in 0..N {
+                d[i] += (y_b[(i, j)] - one_w * g[(i, j)]) * dj;
+                ca[i] += (y_a[(i, j)] - w * g[(i, j)]) * cj;
+            }
+        }
+        let dx = cholesky_solve(&yf, &d);
+        *carry = cholesky_solve(&yf, &ca);
+        x_a += dx;
+        for ((a, b), gv) in y_a.iter_mut().zip(y_b.iter()).zip(g.iter()) {
+            *a = *a + *b - *gv;
+        }
+        symmetrize(&mut y_a);
+        inverse_from_cholesky(&yf, &mut p_a);
+        w_own *= w;
+        weights(o.sender as usize, one_w);
+    }
+    weights(own.sender as usize, w_own);
+    if !(crate::kernels::all_finite(x_a.as_slice()) && crate::kernels::all_finite(p_a.as_slice())) {
+        return Err(FastCiFailure::NonFinite);
+    }
+    p.copy_from(&p_a);
+    Ok(x_a)
+}
+
 /// Containment test of a neighbour's message against the own estimate
 /// (spec §11 \[design\]): for every UAV block u (its 3 positions and 3
 /// velocities) `d2_u = dx_u^T (P_own,u + P_msg,u)^-1 dx_u` with
@@ -437,4 +631,164 @@ pub(crate) enum Containment {
     NotPositiveDefinite,
     /// A block covariance is not positive definite or the statistic is not finite.
     Untestable,
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use proptest::prelude::*;
+
+    fn msg<const N: usize>(
+        sender: u8,
+        x: SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+    ) -> Message<f64, N> {
+        Message {
+            sender,
+            epoch: 0,
+            x,
+            info: p.try_inverse().unwrap(),
+            trace_p: p.trace(),
+        }
+    }
+
+    /// A random SPD matrix `A A^T + 0.1 I` from entries in [-1, 1].
+    fn spd<const N: usize>(v: &[f64]) -> SMatrix<f64, N, N> {
+        let a = SMatrix::<f64, N, N>::from_fn(|i, j| v[(i * N + j) % v.len()]);
+        a * a.transpose() + SMatrix::identity() * 0.1
+    }
+
+    /// Hand case (three copies of one 2-D case, the kernels work in blocks
+    /// of 6): a = 0 with P_a = diag(1, 4, ...), b = 1 with
+    /// P_b = diag(4, 1, ...). By symmetry w = 1/2: Gamma = 2.5 I,
+    /// G = 0.4 I, Y = diag(1 + 0.25 - 0.4, 0.25 + 1 - 0.4) = 0.85 I, and
+    /// x = Y^-1 (Y_b - G / 2) 1 = (0.05, 0.8, ...) / 0.85. CI at w = 1/2
+    /// would give P = 1.6 I.
+    #[test]
+    fn hand_case_two_estimates() {
+        let pa =
+            SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([1.0, 4.0, 1.0, 4.0, 1.0, 4.0]));
+        let pb =
+            SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([4.0, 1.0, 4.0, 1.0, 4.0, 1.0]));
+        let own = msg(0, SVector::zeros(), &pa);
+        let other = msg(1, SVector::repeat(1.0), &pb);
+        let mut p = SMatrix::zeros();
+        let mut w = [0.0; 2];
+        let mut carry = SVector::<f64, 6>::zeros();
+        carry[0] = 1.0;
+        let x = ici_scaled(
+            &own,
+            &pa,
+            [&other].into_iter(),
+            |_| 1.0,
+            32,
+            |j, v| w[j] = v,
+            &mut carry,
+            &mut p,
+        )
+        .unwrap();
+        // The search finds w to about 0.618^30 = 5e-7; x and each entry of
+        // P move to first order in w (only the trace is stationary).
+        for i in 0..6 {
+            let want = if i % 2 == 0 { 0.05 / 0.85 } else { 0.8 / 0.85 };
+            assert!((x[i] - want).abs() < 1e-6, "{x}");
+            for j in 0..6 {
+                let want = if i == j { 1.0 / 0.85 } else { 0.0 };
+                assert!((p[(i, j)] - want).abs() < 1e-6, "{p}");
+            }
+        }
+        assert!((p.trace() - 6.0 / 0.85).abs() < 1e-9);
+        assert!(
+            (w[0] - 0.5).abs() < 1e-6 && (w[1] - 0.5).abs() < 1e-6,
+            "{w:?}"
+        );
+        // The own gain Y^-1 (Y_a - G / 2) = diag(1 - 0.2, 0.25 - 0.2) / 0.85.
+        assert!((carry[0] - 0.8 / 0.85).abs() < 1e-6);
+        assert!(carry.rows(1, 5).norm() < 1e-12, "{carry}");
+    }
+
+    /// A message that carries nothing new (the same estimate) is not used,
+    /// and a scale of 0 leaves a message out.
+    #[test]
+    fn nothing_new_and_left_out() {
+        let pa = spd::<6>(&[0.3, -0.2, 0.5, 0.1, 0.7, -0.4, 0.2, 0.9, -0.6, 0.3, 0.8]);
+        let own = msg(0, SVector::from([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]), &pa);
+        let twin = msg(1, own.x, &pa);
+        let far = msg(2, SVector::repeat(9.0), &(pa * 0.01));
+        let mut p = SMatrix::zeros();
+        let mut w = [9.0; 3];
+        let mut carry = SVector::zeros();
+        let x = ici_scaled(
+            &own,
+            &pa,
+            [&twin, &far].into_iter(),
+            |j| if j == 2 { 0.0 } else { 1.0 },
+            12,
+            |j, v| w[j] = v,
+            &mut carry,
+            &mut p,
+        )
+        .unwrap();
+        assert!((x - own.x).norm() < 1e-9, "{x}");
+        assert!((p - pa).norm() < 1e-9 * pa.norm(), "{p}");
+        assert_eq!(w[2], 0.0);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+
+        /// Consistency under common information (the case ICI is built
+        /// for): a = Y_a^-1 (Y_c c + Y_1 s_1), b = Y_b^-1 (Y_c c + Y_2 s_2)
+        /// with Y_a = Y_c + Y_1, Y_b = Y_c + Y_2 and independent errors, so
+        /// Cov(e_a, e_b) = P_a Y_c P_b. The fused estimate's true error
+        /// covariance K_a P_a K_a^T + K_b P_b K_b^T + K_a P_ab K_b^T +
+        /// (...)^T never exceeds the P that ICI claims; and ICI's P is at
+        /// most as large in trace as the best CI found by the same search.
+        #[test]
+        fn consistent_under_common_information(v in proptest::collection::vec(-1.0f64..1.0, 3 * 36), sc in 0.01f64..10.0) {
+            let yc = spd::<6>(&v[0..36]) * sc;
+            let y1 = spd::<6>(&v[36..72]);
+            let y2 = spd::<6>(&v[72..108]) * (1.0 / sc);
+            let ya = yc + y1;
+            let yb = yc + y2;
+            let pa = ya.try_inverse().unwrap();
+            let pb = yb.try_inverse().unwrap();
+            let own = msg(0, SVector::zeros(), &pa);
+            let other = msg(1, SVector::from_fn(|i, _| v[i] * 3.0), &pb);
+            let mut p = SMatrix::zeros();
+            let mut w = [0.0; 2];
+            let mut carry = SVector::zeros();
+            let x = ici_scaled(&own, &pa, [&other].into_iter(), |_| 1.0, 24, |j, x| w[j] = x, &mut carry, &mut p).unwrap();
+            // The gains at the weight used (w[1] = 1 - w).
+            let om = w[1];
+            let wa = 1.0 - om;
+            let (ka, kb) = if om == 0.0 {
+                (SMatrix::<f64, 6, 6>::identity(), SMatrix::zeros())
+            } else if om == 1.0 {
+                (SMatrix::zeros(), SMatrix::identity())
+            } else {
+                let g = (pa * wa + pb * om).try_inverse().unwrap();
+                (p * (ya - g * wa), p * (yb - g * om))
+            };
+            // The state is the same linear combination (x_a = 0 here).
+            let x_want = kb * other.x;
+            prop_assert!((x - x_want).norm() <= 1e-8 * (1.0 + x_want.norm()), "x {x} want {x_want}");
+            let pab = pa * yc * pb;
+            let truth = ka * pa * ka.transpose() + kb * pb * kb.transpose()
+                + ka * pab * kb.transpose() + kb * pab.transpose() * ka.transpose();
+            let d = p - truth;
+            let d = (d + d.transpose()) * 0.5;
+            let min = d.symmetric_eigenvalues().min();
+            prop_assert!(min > -1e-9 * p.norm(), "ICI under-states: min eig {min}");
+            // The best CI over a fine grid of weights.
+            let mut best_ci = f64::INFINITY;
+            for k in 0..=200 {
+                let a = k as f64 / 200.0;
+                let pci = (ya * a + yb * (1.0 - a)).try_inverse().unwrap();
+                best_ci = best_ci.min(pci.trace());
+            }
+            prop_assert!(p.trace() <= best_ci * (1.0 + 1e-3), "ICI {} > CI {best_ci}", p.trace());
+        }
+    }
 }

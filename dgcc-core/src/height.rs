@@ -232,6 +232,16 @@ impl<T: Real, const N: usize> Offset<T, N> {
         self.sanitise();
     }
 
+    /// After a fusion that mapped the cross-covariance itself (dgcc-robust's
+    /// `ici`): `c <- c_new` once started.
+    pub fn set_cross(&mut self, c_new: SVector<T, N>) {
+        if !self.started {
+            return;
+        }
+        self.c = c_new;
+        self.sanitise();
+    }
+
     /// A non-finite cross-covariance (overflow) is dropped rather than kept.
     fn sanitise(&mut self) {
         if !crate::kernels::all_finite(self.c.as_slice()) {

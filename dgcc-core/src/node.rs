@@ -11,7 +11,7 @@ use crate::error::Error;
 use crate::fmt::{alert, trace};
 use crate::fusion::{
     Checked, Containment, FastCiFailure, Incoming, Message, Rejection, Rejections,
-    containment_scale, fast_ci, fast_ci_scaled,
+    containment_scale, fast_ci, fast_ci_scaled, ici_scaled,
 };
 use crate::height::{HeightObs, HeightReport, Offset};
 use crate::input::InputEstimate;
@@ -127,7 +127,9 @@ pub enum FuseOutcome {
 pub struct FuseReport<T, const L: usize> {
     /// Applied or not.
     pub outcome: FuseOutcome,
-    /// CI weight per UAV (0 for a UAV whose message was not fused).
+    /// CI weight per UAV (0 for a UAV whose message was not fused). With
+    /// dgcc-robust's `ici`: each fused message's `1 - w` of its step and the
+    /// own term's share, the product of the steps' `w`.
     pub weights: [T; L],
     /// Messages not fused, by reason.
     pub rejected: Rejections,
@@ -903,7 +905,27 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             return Ok(report);
         }
         // The fused covariance is written straight into `self.p`.
-        let fused = if contain {
+        let ici = self.variant.local == LocalUpdate::Robust && rp.ici;
+        let mut carry = SVector::<T, N>::zeros();
+        if ici && self.offset.started {
+            carry = self.offset.c;
+        }
+        let fused = if ici {
+            if contain {
+                report.containment = Some(scale);
+            }
+            let p_own = self.p;
+            ici_scaled(
+                own,
+                &p_own,
+                others,
+                |j| scale[j % L],
+                rp.ici_steps,
+                set_weight,
+                &mut carry,
+                &mut self.p,
+            )
+        } else if contain {
             report.containment = Some(scale);
             fast_ci_scaled(own, others, |j| scale[j % L], set_weight, &mut self.p)
         } else {
@@ -913,8 +935,12 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             Ok(x) => {
                 self.x = x;
                 report.outcome = FuseOutcome::Fused;
-                let w_own = report.weights.get(self.id).copied().unwrap_or(T::zero());
-                self.offset.through_fusion(&self.factor, &self.p, w_own);
+                if ici {
+                    self.offset.set_cross(carry);
+                } else {
+                    let w_own = report.weights.get(self.id).copied().unwrap_or(T::zero());
+                    self.offset.through_fusion(&self.factor, &self.p, w_own);
+                }
             }
             Err(failure) => {
                 if failure == FastCiFailure::NonFinite {

@@ -191,14 +191,15 @@ fn swarm_case<T: Real>(
     if algo == Algorithm::DgccRobust {
         // Every combination of the robust switches that default to a
         // choice (links and manoeuvre off, the fault chain, its gate and
-        // the input estimation on)
-        // over the cases, from the seed's top five bits.
+        // the input estimation on, ICI off)
+        // over the cases, from the seed's top six bits.
         let bits = seed >> 60;
         params.robust.links = bits & 1 != 0;
         params.robust.manoeuvre = bits & 2 != 0;
         params.robust.markov = bits & 4 == 0;
         params.robust.markov_gate = bits & 8 == 0;
         params.robust.input = (seed >> 59) & 1 == 0;
+        params.robust.ici = (seed >> 58) & 1 == 1;
     }
     let mut nodes: Vec<Node3<T>> = (0..3)
         .map(|i| Node3::new(i, algo, params, site.clone(), &init).unwrap())
@@ -278,7 +279,13 @@ fn swarm_case<T: Real>(
             {
                 return Err(format!("containment factors {c:?}"));
             }
-            if rep.outcome == FuseOutcome::Fused {
+            if rep.outcome == FuseOutcome::Fused && params.robust.ici {
+                // ICI reports each message's 1 - w and the own share, the
+                // product of the steps' w: each in [0, 1], no sum rule.
+                if rep.weights.iter().any(|&w| !(w >= T::zero() && w <= T::one())) {
+                    return Err(format!("ICI weights {:?}", rep.weights));
+                }
+            } else if rep.outcome == FuseOutcome::Fused {
                 let sum = rep.weights.iter().fold(T::zero(), |s, &w| s + w);
                 if rep.weights.iter().any(|&w| w < T::zero())
                     || (sum - T::one()).abs() > T::lit(1e-5)

@@ -91,6 +91,11 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             off(|r| r.input = false),
         ));
         v.push(variant(
+            "+ici",
+            Algorithm::DgccRobust,
+            off(|r| r.ici = true),
+        ));
+        v.push(variant(
             "-containment",
             Algorithm::DgccRobust,
             off(|r| r.containment = false),
@@ -239,6 +244,28 @@ fn families(runs: u32) -> Result<(), dgcc_host::Error> {
                     .collect();
                 println!("| {} | {} |", v.name, cells.join(" | "));
             }
+        }
+        // Consistency per variant: ANEES of the own position, UAVs pooled.
+        let cons = dgcc_host::consistency::consistency_rows(&task, &accs[0])?;
+        let band = cons.first().map_or((0.0, 0.0), |r| r.band);
+        println!(
+            "\nANEES (3 DoF), UAVs pooled; 95 % band for {runs} runs [{:.2}, {:.2}]:\n",
+            band.0, band.1
+        );
+        let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
+        println!("| variant | {} |", names.join(" | "));
+        println!("|---|{}", "---|".repeat(periods.len()));
+        for v in &task.variants {
+            let cells: Vec<String> = periods
+                .iter()
+                .map(|p| {
+                    cons.iter()
+                        .find(|r| r.algo == v.name && r.uav.is_none() && &r.period == p)
+                        .and_then(|r| r.anees)
+                        .map_or("-".into(), |a| format!("{a:.2}"))
+                })
+                .collect();
+            println!("| {} | {} |", v.name, cells.join(" | "));
         }
         let judged: Vec<&str> = task.variants[8..].iter().map(|v| v.name.as_str()).collect();
         let verdicts = verdict::cell_verdicts(&task, &accs[0], &rows, &judged, Some(&paper), 1);
