@@ -386,6 +386,19 @@ pub struct RobustParams<T> {
     /// (1, 1 / sqrt(weight_floor)] so that its weight cap `1 / c^2` stays
     /// at or above the floor (10: the faults of interest are 3-20 sigma).
     pub fault_scale: T,
+    /// `fault_persists` (with `markov`): a faulty link's weight cap counts
+    /// its error as persistent, `(1 - p) + p fault_end / c^2` (floored at
+    /// `weight_floor`), instead of `(1 - p) + p / c^2`. The chain's faulty
+    /// state lasts `1 / fault_end` epochs on average, and an error that
+    /// stays for `n` epochs does not average down over them as white noise
+    /// of the same variance does: in the filter it weighs as a white error
+    /// `n` times that variance. Off: the contaminated-normal cap, which
+    /// treats the faulty link as white noise of std `c` times its own. On
+    /// by default since 2026-12-22: with the white-noise cap of 1 / c^2 =
+    /// 0.01, BS2's +18 m step in `faults-multi` leaked into UAV1's weak
+    /// vertical in 7 of 100 runs (24-25 m there); with it the cap is the
+    /// weight floor (docs/algorithm.md §11.1).
+    pub fault_persists: bool,
     /// `manoeuvre`: when the median squared standardised innovation of the
     /// epoch's rows is far above its chi-square(1) value, inflate the own
     /// UAV's block of the predicted covariance instead of R. **Off by
@@ -486,6 +499,7 @@ impl<T: Real> Default for RobustParams<T> {
             fault_onset: T::lit(1e-3),
             fault_end: T::lit(0.01),
             fault_scale: T::lit(10.0),
+            fault_persists: true,
             manoeuvre: false,
             containment: true,
             link_alpha: T::lit(0.02),
@@ -579,6 +593,7 @@ impl<T: Real> RobustParams<T> {
             fault_onset: c(self.fault_onset),
             fault_end: c(self.fault_end),
             fault_scale: c(self.fault_scale),
+            fault_persists: self.fault_persists,
             manoeuvre: self.manoeuvre,
             containment: self.containment,
             link_alpha: c(self.link_alpha),

@@ -29,7 +29,8 @@
 //! * `markov` (with `joint_test`, the default): each link carries the
 //!   probability that it is faulty, a two-state hidden Markov chain observed
 //!   through its w-statistic (`N(0, 1)` healthy, `N(0, fault_scale^2)`
-//!   faulty), which caps its weight at `(1 - p) + p / fault_scale^2`, so a
+//!   faulty), which caps its weight at `(1 - p) + p / fault_scale^2`
+//!   (`fault_persists`: `(1 - p) + p fault_end / fault_scale^2`, floored), so a
 //!   fault of a few sigma stays out for as long as it lasts. With
 //!   `markov_gate` (the default) a link's statistic feeds its chain only
 //!   when the epoch's other full-weight links alone fix the own position
@@ -980,10 +981,23 @@ fn markov_update<T: Real>(prior: T, t: T, rp: &crate::config::RobustParams<T>) -
 }
 
 /// `markov`: the weight cap of a link with fault probability `p`, the
-/// posterior mean of its inverse variance ratio, `(1 - p) + p / c^2`.
+/// posterior mean of its inverse variance ratio, `(1 - p) + p / c^2`; with
+/// `fault_persists`, the faulty state's ratio is `c^2 / fault_end` (an
+/// error that persists for `1 / fault_end` epochs on average), floored at
+/// `weight_floor`: `(1 - p) + p max(fault_end / c^2, weight_floor)`.
 fn markov_weight<T: Real>(p: T, rp: &crate::config::RobustParams<T>) -> T {
     let c = rp.fault_scale;
-    (T::one() - p) + p / (c * c)
+    if rp.fault_persists {
+        let f = rp.fault_end / (c * c);
+        let f = if f > rp.weight_floor {
+            f
+        } else {
+            rp.weight_floor
+        };
+        (T::one() - p) + p * f
+    } else {
+        (T::one() - p) + p / (c * c)
+    }
 }
 
 /// `|L^-1 c|^2 = c^T S^-1 c` for a `c` that is zero before row `from`
@@ -1045,9 +1059,34 @@ mod tests {
         assert!(markov_update(0.5f32, 100.0, &rp.cast::<f32>()) < 1.0);
         assert!(markov_update(0.0, 0.0, &rp) > 0.0);
         assert!(markov_update(0.5, f64::NAN, &rp) == 0.5);
-        assert!(close(markov_weight(0.0, &rp), 1.0));
-        assert!(close(markov_weight(1.0, &rp), 0.01));
-        assert!(close(markov_weight(0.5, &rp), 0.505));
+        // The weight cap, white-noise faults: (1 - p) + p / c^2.
+        let white = crate::config::RobustParams {
+            fault_persists: false,
+            ..rp
+        };
+        assert!(close(markov_weight(0.0, &white), 1.0));
+        assert!(close(markov_weight(1.0, &white), 0.01));
+        assert!(close(markov_weight(0.5, &white), 0.505));
+        // Persistent faults: the faulty ratio c^2 / fault_end = 10^4, which
+        // is the weight floor 1e-4 here; a shorter mean sojourn
+        // (fault_end = 0.5) gives 0.005.
+        let persist = crate::config::RobustParams {
+            fault_persists: true,
+            ..rp
+        };
+        assert!(close(markov_weight(0.0, &persist), 1.0));
+        assert!(close(markov_weight(1.0, &persist), 1e-4));
+        assert!(close(markov_weight(0.5, &persist), 0.50005));
+        let short = crate::config::RobustParams {
+            fault_end: 0.5,
+            ..persist
+        };
+        assert!(close(markov_weight(1.0, &short), 0.005));
+        let below = crate::config::RobustParams {
+            fault_end: 1e-3,
+            ..persist
+        };
+        assert!(close(markov_weight(1.0, &below), 1e-4));
         // f32 runs the same sequence.
         let r32 = rp.cast::<f32>();
         assert!((markov_update(0.5f32, 3.0, &r32) - 0.8958942).abs() < 1e-6);

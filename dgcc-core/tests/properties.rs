@@ -191,8 +191,8 @@ fn swarm_case<T: Real>(
     if algo == Algorithm::DgccRobust {
         // Every combination of the robust switches that default to a
         // choice (links and manoeuvre off, the fault chain, its gate and
-        // the input estimation on, ICI off)
-        // over the cases, from the seed's top six bits.
+        // the input estimation and the persistent fault cap on, ICI off)
+        // over the cases, from the seed's top seven bits.
         let bits = seed >> 60;
         params.robust.links = bits & 1 != 0;
         params.robust.manoeuvre = bits & 2 != 0;
@@ -200,6 +200,7 @@ fn swarm_case<T: Real>(
         params.robust.markov_gate = bits & 8 == 0;
         params.robust.input = (seed >> 59) & 1 == 0;
         params.robust.ici = (seed >> 58) & 1 == 1;
+        params.robust.fault_persists = (seed >> 57) & 1 == 0;
     }
     let mut nodes: Vec<Node3<T>> = (0..3)
         .map(|i| Node3::new(i, algo, params, site.clone(), &init).unwrap())
@@ -282,7 +283,11 @@ fn swarm_case<T: Real>(
             if rep.outcome == FuseOutcome::Fused && params.robust.ici {
                 // ICI reports each message's 1 - w and the own share, the
                 // product of the steps' w: each in [0, 1], no sum rule.
-                if rep.weights.iter().any(|&w| !(w >= T::zero() && w <= T::one())) {
+                if rep
+                    .weights
+                    .iter()
+                    .any(|&w| !(w >= T::zero() && w <= T::one()))
+                {
                     return Err(format!("ICI weights {:?}", rep.weights));
                 }
             } else if rep.outcome == FuseOutcome::Fused {

@@ -81,6 +81,11 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             off(|r| r.markov_gate = false),
         ));
         v.push(variant(
+            "-fault_persists",
+            Algorithm::DgccRobust,
+            off(|r| r.fault_persists = false),
+        ));
+        v.push(variant(
             "+manoeuvre",
             Algorithm::DgccRobust,
             off(|r| r.manoeuvre = true),
@@ -298,6 +303,11 @@ fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
             variant("dgcc-robust", Algorithm::DgccRobust, on),
             variant("-markov", Algorithm::DgccRobust, with(|r| r.markov = false)),
             variant("-input", Algorithm::DgccRobust, with(|r| r.input = false)),
+            variant(
+                "-fault_persists",
+                Algorithm::DgccRobust,
+                with(|r| r.fault_persists = false),
+            ),
             variant(
                 "+manoeuvre",
                 Algorithm::DgccRobust,
