@@ -17,6 +17,9 @@
 //! what the wire promises: exactly one counter moves, and an accepted
 //! message has a known sender, checked content, a symmetric information
 //! matrix, and re-encodes to a frame that decodes to the same message.
+//! `wire::peek` and `wire::peek_sender` read every input too (no panic on
+//! any bytes) and, on an accepted frame, must give its sender, epoch,
+//! state dimension, signedness and first three states bit for bit.
 #![no_main]
 
 use std::sync::Mutex;
@@ -71,8 +74,19 @@ fn with_crc(mut content: Vec<u8>) -> Vec<u8> {
 fn check<T: WireScalar, const N: usize>(r: &mut Receiver<3>, frame: &[u8], signed: bool) {
     let before = *r.drops();
     let accepted = r.accepted();
+    // The peeks take any bytes (a hint, no panic); on an accepted frame
+    // they must say what the decode says.
+    let hint = wire::peek::<T, 3>(frame);
+    let hint_sender = wire::peek_sender(frame);
     match r.receive::<T, N>(frame) {
         Ok(m) => {
+            let h = hint.expect("an accepted frame peeks");
+            assert_eq!(hint_sender, Some(m.sender));
+            assert_eq!((h.sender, h.epoch, h.n as usize), (m.sender, m.epoch, N));
+            assert_eq!(h.signed, signed);
+            for i in 0..3 {
+                assert_eq!(h.x[i].to_f64().to_bits(), m.x[i].to_f64().to_bits());
+            }
             assert_eq!(r.accepted(), accepted.saturating_add(1));
             assert_eq!(r.drops(), &before);
             assert!((m.sender as usize) < 3);
