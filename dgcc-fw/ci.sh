@@ -144,8 +144,15 @@ if [[ "${DGCC_FW_OTHER_TARGETS:-1}" != 0 ]]; then
     arm-none-eabi-size "target/$t/release/dgcc-fw"
     t=thumbv6m-none-eabi
     log "$t: size as linked for the microbit (not run: RAM does not fit)"
-    DGCC_FW_BOARD=microbit cargo build --release -q --target "$t" </dev/null
-    arm-none-eabi-size "target/$t/release/dgcc-fw"
+    # A size report: an image beyond the microbit's 256 KiB of flash is
+    # reported with the linker's overflow, any other build error fails.
+    if DGCC_FW_BOARD=microbit cargo build --release -q --target "$t" </dev/null 2>"$out/$t-microbit.err"; then
+        arm-none-eabi-size "target/$t/release/dgcc-fw"
+    else
+        over="$(grep -o "region 'FLASH': overflowed by [0-9]* bytes" "$out/$t-microbit.err" | head -n 1)"
+        [[ -n "$over" ]] || { cat "$out/$t-microbit.err" >&2; log "FAIL: $t microbit build"; exit 1; }
+        log "$t: does not fit the microbit's 256 KiB of flash either ($over)"
+    fi
     log "$t: run on mps2-an385 (Cortex-M3, same Thumb-1 code)"
     DGCC_FW_BOARD=an385 cargo build --release -q --target "$t" </dev/null
     rc=0

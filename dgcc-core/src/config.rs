@@ -474,7 +474,9 @@ pub struct RobustParams<T> {
     /// a search (`ici_steps` evaluations per message, each two 18 x 18
     /// factorisations and two inversions). Containment scales a suspect
     /// message's information instead of its CI weight. Off by default: see
-    /// docs/algorithm.md §11.1 for what it buys and costs.
+    /// docs/algorithm.md §11.1 for what it buys and costs. Needs the crate's
+    /// `ici` feature (host studies; the flight build leaves it out), else
+    /// validation gives [`ConfigError::IciNotCompiled`].
     pub ici: bool,
     /// `ici`: evaluations of the golden-section search for each message's
     /// weight, 2..=32 (12: the weight to about 0.005).
@@ -575,7 +577,13 @@ impl<T: Real> RobustParams<T> {
             && pos(self.input_max)
             && pos(self.input_tau_s)
             && (2..=32).contains(&self.ici_steps);
-        if ok { Ok(()) } else { Err(ConfigError::Robust) }
+        if !ok {
+            Err(ConfigError::Robust)
+        } else if self.ici && !cfg!(feature = "ici") {
+            Err(ConfigError::IciNotCompiled)
+        } else {
+            Ok(())
+        }
     }
 
     /// The same parameters in another precision.

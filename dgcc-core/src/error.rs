@@ -41,6 +41,8 @@ pub enum ConfigError {
     TimeOffset,
     /// A field of `RobustParams` is out of its stated range.
     Robust,
+    /// `RobustParams::ici` is on in a build without the `ici` feature.
+    IciNotCompiled,
     /// A field of `HeightParams` is negative or not finite.
     Height,
     /// `LocalParams::neighbour_timeout_s` not finite and positive.
@@ -75,6 +77,7 @@ impl core::fmt::Display for ConfigError {
             ConfigError::RangeGuards => "range guards must be positive with min < max",
             ConfigError::TimeOffset => "max_time_offset_s must be finite and not negative",
             ConfigError::Robust => "a robust parameter is out of its stated range",
+            ConfigError::IciNotCompiled => "ici needs dgcc-core's `ici` feature",
             ConfigError::Height => "a height-aid parameter is negative or not finite",
             ConfigError::NeighbourTimeout => "neighbour_timeout_s must be finite and positive",
             ConfigError::CiSteps => "ci_steps must be in 1..=64",

@@ -10,6 +10,8 @@ use crate::kernels::{
     inverse_factor_cholesky, inverse_from_cholesky, invert_cholesky, symmetrize,
 };
 use crate::real::Real;
+#[cfg(feature = "ici")]
+use nalgebra::linalg::Cholesky;
 use nalgebra::{SMatrix, SVector};
 
 /// The fusion message `M^i = (i, k, x^i+, P^i+)` of spec §6, with `P`
@@ -375,6 +377,7 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
     Ok(x)
 }
 
+#[cfg(feature = "ici")]
 /// Sequential Inverse Covariance Intersection (Noack, Sijs, Reinhardt and
 /// Hanebeck 2017), dgcc-robust's `ici` switch (docs/algorithm.md §11.1).
 /// For two estimates `a` (the running fused one, starting from the own
@@ -397,6 +400,11 @@ pub(crate) fn fast_ci_scaled<'a, T: Real, const N: usize>(
 /// cross-covariance with the state, e.g. the height offset's) through each
 /// step's gain on the running estimate, `carry <- Y^-1 (Y_a - w G) carry`.
 /// Writes the fused covariance into `p` and returns the fused state.
+///
+/// Its factorisations are nalgebra's, not the project's kernels: this mode
+/// runs on the host only (off by default), and new call sites of the
+/// kernels changed how the compiler inlined them into the flight path
+/// (DGCC-AKF's epoch on the M4F +5.3k instructions).
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
@@ -413,10 +421,9 @@ pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
     let mut y_a = own.info;
     let mut p_a = *p_own;
     let mut w_own = T::one();
-    // Work matrices: the message's (scaled) information and covariance,
-    // and the trial factor.
+    // Work matrices: the message's (scaled) information, and G and Y of
+    // the trial weight.
     let mut y_b = SMatrix::<T, N, N>::zeros();
-    let mut p_b = SMatrix::<T, N, N>::zeros();
     let mut g = SMatrix::<T, N, N>::zeros();
     let mut yf = SMatrix::<T, N, N>::zeros();
     for o in others {
@@ -431,39 +438,33 @@ pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
             y_b *= c;
         }
         symmetrize(&mut y_b);
-        p_b.copy_from(&y_b);
-        if !cholesky(&mut p_b) {
-            weights(o.sender as usize, T::zero());
-            continue;
-        }
-        invert_cholesky(&mut p_b);
+        let p_b = match Cholesky::new(y_b) {
+            Some(ch) => ch.inverse(),
+            None => {
+                weights(o.sender as usize, T::zero());
+                continue;
+            }
+        };
         // tr Y(w)^-1; +inf where a factorisation fails. Leaves G in `g`
-        // and the factor of Y in `yf` for the last w evaluated.
+        // and Y in `yf` for the last w evaluated.
         let eval = |w: T, g: &mut SMatrix<T, N, N>, yf: &mut SMatrix<T, N, N>| -> T {
             let inf = T::one() / T::zero();
             for ((gv, a), b) in g.iter_mut().zip(p_a.iter()).zip(p_b.iter()) {
                 *gv = w * *a + (T::one() - w) * *b;
             }
             symmetrize(g);
-            if !cholesky(g) {
-                return inf;
+            match Cholesky::new(*g) {
+                Some(ch) => *g = ch.inverse(),
+                None => return inf,
             }
-            invert_cholesky(g);
             for (((f, a), b), gv) in yf.iter_mut().zip(y_a.iter()).zip(y_b.iter()).zip(g.iter()) {
                 *f = *a + *b - *gv;
             }
             symmetrize(yf);
-            if !cholesky(yf) {
+            let Some(ch) = Cholesky::new(*yf) else {
                 return inf;
-            }
-            let mut v = *yf;
-            inverse_factor_cholesky(&mut v);
-            let mut tr = T::zero();
-            for j in 0..N {
-                for i in 0..=j {
-                    tr += v[(i, j)] * v[(i, j)];
-                }
-            }
+            };
+            let tr = ch.inverse().trace();
             if tr.finite() { tr } else { inf }
         };
         // Golden-section search on [0, 1]; the endpoints are the two
@@ -537,8 +538,12 @@ pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
             weights(o.sender as usize, T::zero());
             continue;
         }
-        // g = G, yf = factor of Y. The gains: K_b = Y_b - (1 - w) G on
+        // g = G, yf = Y. The gains: K_b = Y_b - (1 - w) G on
         // (x_b - x_a), K_a = Y_a - w G on the carried cross-covariance.
+        let Some(ch) = Cholesky::new(yf) else {
+            weights(o.sender as usize, T::zero());
+            continue;
+        };
         let mut d = SVector::<T, N>::zeros();
         let mut ca = SVector::<T, N>::zeros();
         let one_w = T::one() - w;
@@ -550,14 +555,10 @@ pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
                 ca[i] += (y_a[(i, j)] - w * g[(i, j)]) * cj;
             }
         }
-        let dx = cholesky_solve(&yf, &d);
-        *carry = cholesky_solve(&yf, &ca);
-        x_a += dx;
-        for ((a, b), gv) in y_a.iter_mut().zip(y_b.iter()).zip(g.iter()) {
-            *a = *a + *b - *gv;
-        }
-        symmetrize(&mut y_a);
-        inverse_from_cholesky(&yf, &mut p_a);
+        x_a += ch.solve(&d);
+        *carry = ch.solve(&ca);
+        y_a.copy_from(&yf);
+        p_a = ch.inverse();
         w_own *= w;
         weights(o.sender as usize, one_w);
     }
@@ -633,7 +634,7 @@ pub(crate) enum Containment {
     Untestable,
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "ici"))]
 mod tests {
     extern crate std;
     use super::*;

@@ -11,7 +11,7 @@ use crate::error::Error;
 use crate::fmt::{alert, trace};
 use crate::fusion::{
     Checked, Containment, FastCiFailure, Incoming, Message, Rejection, Rejections,
-    containment_scale, fast_ci, fast_ci_scaled, ici_scaled,
+    containment_scale, fast_ci, fast_ci_scaled,
 };
 use crate::height::{HeightObs, HeightReport, Offset};
 use crate::input::InputEstimate;
@@ -905,31 +905,37 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
             return Ok(report);
         }
         // The fused covariance is written straight into `self.p`.
+        #[cfg(feature = "ici")]
         let ici = self.variant.local == LocalUpdate::Robust && rp.ici;
+        #[cfg(not(feature = "ici"))]
+        let ici = false;
         let mut carry = SVector::<T, N>::zeros();
         if ici && self.offset.started {
             carry = self.offset.c;
         }
-        let fused = if ici {
-            if contain {
-                report.containment = Some(scale);
+        let fused = match () {
+            #[cfg(feature = "ici")]
+            () if ici => {
+                if contain {
+                    report.containment = Some(scale);
+                }
+                let p_own = self.p;
+                crate::fusion::ici_scaled(
+                    own,
+                    &p_own,
+                    others,
+                    |j| scale[j % L],
+                    rp.ici_steps,
+                    set_weight,
+                    &mut carry,
+                    &mut self.p,
+                )
             }
-            let p_own = self.p;
-            ici_scaled(
-                own,
-                &p_own,
-                others,
-                |j| scale[j % L],
-                rp.ici_steps,
-                set_weight,
-                &mut carry,
-                &mut self.p,
-            )
-        } else if contain {
-            report.containment = Some(scale);
-            fast_ci_scaled(own, others, |j| scale[j % L], set_weight, &mut self.p)
-        } else {
-            fast_ci(own, others, set_weight, &mut self.p)
+            () if contain => {
+                report.containment = Some(scale);
+                fast_ci_scaled(own, others, |j| scale[j % L], set_weight, &mut self.p)
+            }
+            () => fast_ci(own, others, set_weight, &mut self.p),
         };
         match fused {
             Ok(x) => {

@@ -199,7 +199,7 @@ fn swarm_case<T: Real>(
         params.robust.markov = bits & 4 == 0;
         params.robust.markov_gate = bits & 8 == 0;
         params.robust.input = (seed >> 59) & 1 == 0;
-        params.robust.ici = (seed >> 58) & 1 == 1;
+        params.robust.ici = cfg!(feature = "ici") && (seed >> 58) & 1 == 1;
         params.robust.fault_persists = (seed >> 57) & 1 == 0;
     }
     let mut nodes: Vec<Node3<T>> = (0..3)

@@ -561,3 +561,26 @@ fn the_fault_chain_learns_only_where_the_other_links_fix_the_position() {
         );
     }
 }
+
+/// `ici` is a compile-time option: without the crate's `ici` feature the
+/// switch is refused by validation (and so by `Node::new`), with it the
+/// defaults plus `ici` validate.
+#[test]
+fn ici_needs_its_feature() {
+    let rp = RobustParams::<f64> {
+        ici: true,
+        ..RobustParams::default()
+    };
+    let got = rp.validate();
+    if cfg!(feature = "ici") {
+        assert_eq!(got, Ok(()));
+    } else {
+        assert_eq!(got, Err(dgcc_core::ConfigError::IciNotCompiled));
+    }
+    let off = RobustParams::<f64> {
+        ici: true,
+        ici_steps: 1,
+        ..RobustParams::default()
+    };
+    assert_eq!(off.validate(), Err(dgcc_core::ConfigError::Robust));
+}
