@@ -235,20 +235,11 @@ fn families(runs: u32) -> Result<(), dgcc_host::Error> {
                 "\nMean RMS3D(t), m, {}:\n",
                 uav.map_or("UAVs pooled".into(), |u| format!("UAV{}", u + 1))
             );
-            let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
-            println!("| variant | {} |", names.join(" | "));
-            println!("|---|{}", "---|".repeat(periods.len()));
-            for v in &task.variants {
-                let cells: Vec<String> = periods
-                    .iter()
-                    .map(|p| {
-                        rows.iter()
-                            .find(|r| r.algo == v.name && r.uav == uav && &r.period == p)
-                            .map_or("-".into(), |r| format!("{:.2}", r.mean))
-                    })
-                    .collect();
-                println!("| {} | {} |", v.name, cells.join(" | "));
-            }
+            print_table(&task.variants, &periods, |v, p| {
+                rows.iter()
+                    .find(|r| r.algo == v && r.uav == uav && &r.period == p)
+                    .map(|r| r.mean)
+            });
         }
         // Consistency per variant: ANEES of the own position, UAVs pooled.
         let cons = dgcc_host::consistency::consistency_rows(&task, &accs[0])?;
@@ -257,21 +248,11 @@ fn families(runs: u32) -> Result<(), dgcc_host::Error> {
             "\nANEES (3 DoF), UAVs pooled; 95 % band for {runs} runs [{:.2}, {:.2}]:\n",
             band.0, band.1
         );
-        let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
-        println!("| variant | {} |", names.join(" | "));
-        println!("|---|{}", "---|".repeat(periods.len()));
-        for v in &task.variants {
-            let cells: Vec<String> = periods
-                .iter()
-                .map(|p| {
-                    cons.iter()
-                        .find(|r| r.algo == v.name && r.uav.is_none() && &r.period == p)
-                        .and_then(|r| r.anees)
-                        .map_or("-".into(), |a| format!("{a:.2}"))
-                })
-                .collect();
-            println!("| {} | {} |", v.name, cells.join(" | "));
-        }
+        print_table(&task.variants, &periods, |v, p| {
+            cons.iter()
+                .find(|r| r.algo == v && r.uav.is_none() && &r.period == p)
+                .and_then(|r| r.anees)
+        });
         let judged: Vec<&str> = task.variants[8..].iter().map(|v| v.name.as_str()).collect();
         let verdicts = verdict::cell_verdicts(&task, &accs[0], &rows, &judged, Some(&paper), 1);
         println!(
@@ -347,20 +328,11 @@ fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
                 task.name,
                 uav.map_or("UAVs pooled".into(), |u| format!("UAV{}", u + 1))
             );
-            let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
-            println!("| variant | {} |", names.join(" | "));
-            println!("|---|{}", "---|".repeat(periods.len()));
-            for v in &task.variants {
-                let cells: Vec<String> = periods
-                    .iter()
-                    .map(|p| {
-                        rows.iter()
-                            .find(|r| r.algo == v.name && r.uav == uav && &r.period == p)
-                            .map_or("-".into(), |r| format!("{:.2}", r.mean))
-                    })
-                    .collect();
-                println!("| {} | {} |", v.name, cells.join(" | "));
-            }
+            print_table(&task.variants, &periods, |v, p| {
+                rows.iter()
+                    .find(|r| r.algo == v && r.uav == uav && &r.period == p)
+                    .map(|r| r.mean)
+            });
         }
     }
     Ok(())
@@ -400,21 +372,31 @@ fn turn_screen(runs: u32, name: &str) -> Result<(), dgcc_host::Error> {
             periods.push(r.period.clone());
         }
     }
+    print_table(&task.variants, &periods, |v, p| {
+        rows.iter()
+            .find(|r| r.algo == v && r.uav.is_none() && &r.period == p)
+            .map(|r| r.mean)
+    });
+    Ok(())
+}
+
+/// A Markdown table: one row per variant, one column per period, each
+/// cell `cell(variant, period)` to two decimals (`-` where it has none).
+fn print_table(
+    variants: &[Candidate],
+    periods: &[PeriodName],
+    cell: impl Fn(&str, &PeriodName) -> Option<f64>,
+) {
     let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
     println!("| variant | {} |", names.join(" | "));
     println!("|---|{}", "---|".repeat(periods.len()));
-    for v in &task.variants {
+    for v in variants {
         let cells: Vec<String> = periods
             .iter()
-            .map(|p| {
-                rows.iter()
-                    .find(|r| r.algo == v.name && r.uav.is_none() && &r.period == p)
-                    .map_or("-".into(), |r| format!("{:.2}", r.mean))
-            })
+            .map(|p| cell(&v.name, p).map_or("-".into(), |x| format!("{x:.2}")))
             .collect();
         println!("| {} | {} |", v.name, cells.join(" | "));
     }
-    Ok(())
 }
 
 fn main() -> Result<(), dgcc_host::Error> {
@@ -466,20 +448,11 @@ fn main() -> Result<(), dgcc_host::Error> {
             task.name,
             uav.map_or("all".into(), |u| u.to_string())
         );
-        let names: Vec<&str> = periods.iter().map(PeriodName::as_str).collect();
-        println!("| variant | {} |", names.join(" | "));
-        println!("|---|{}", "---|".repeat(periods.len()));
-        for v in &task.variants {
-            let cells: Vec<String> = periods
-                .iter()
-                .map(|p| {
-                    rows.iter()
-                        .find(|r| r.algo == v.name && r.uav == uav && &r.period == p)
-                        .map_or("-".into(), |r| format!("{:.2}", r.mean))
-                })
-                .collect();
-            println!("| {} | {} |", v.name, cells.join(" | "));
-        }
+        print_table(&task.variants, &periods, |v, p| {
+            rows.iter()
+                .find(|r| r.algo == v && r.uav == uav && &r.period == p)
+                .map(|r| r.mean)
+        });
     }
     Ok(())
 }
