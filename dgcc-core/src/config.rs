@@ -399,6 +399,17 @@ pub struct RobustParams<T> {
     /// vertical in 7 of 100 runs (24-25 m there); with it the cap is the
     /// weight floor (docs/algorithm.md §11.1).
     pub fault_persists: bool,
+    /// `sticky_reference`: each epoch starts from the single-difference
+    /// reference the last one ended with (the node moves the reference away
+    /// from a station whose effective variance is more than 4x the best
+    /// one's). Off: every epoch starts from the dataset's reference, so a
+    /// faulty reference comes back as the reference each epoch, where the
+    /// fault chain cannot hold it (`markov` leaves the reference alone) and
+    /// the epoch-by-epoch test must catch it again. On by default since
+    /// 2026-12-22 (screening, 20 runs: `faults-ref` UAV3's f-ref window
+    /// 4.08 m against 4.97 m, every other period of every scenario the same
+    /// to the printed digit; docs/algorithm.md §11.1).
+    pub sticky_reference: bool,
     /// `manoeuvre`: when the median squared standardised innovation of the
     /// epoch's rows is far above its chi-square(1) value, inflate the own
     /// UAV's block of the predicted covariance instead of R. **Off by
@@ -502,6 +513,7 @@ impl<T: Real> Default for RobustParams<T> {
             fault_end: T::lit(0.01),
             fault_scale: T::lit(10.0),
             fault_persists: true,
+            sticky_reference: true,
             manoeuvre: false,
             containment: true,
             link_alpha: T::lit(0.02),
@@ -602,6 +614,7 @@ impl<T: Real> RobustParams<T> {
             fault_end: c(self.fault_end),
             fault_scale: c(self.fault_scale),
             fault_persists: self.fault_persists,
+            sticky_reference: self.sticky_reference,
             manoeuvre: self.manoeuvre,
             containment: self.containment,
             link_alpha: c(self.link_alpha),

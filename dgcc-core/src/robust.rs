@@ -76,6 +76,9 @@ pub struct LinkNoise<T, const L: usize, const B: usize> {
     pub station_fault: [T; B],
     /// `markov`: the same per U-U peer.
     pub peer_fault: [T; L],
+    /// `sticky_reference`: the station the last successful update ended
+    /// with as its reference (after any move away from a suspect one).
+    pub reference: Option<u8>,
 }
 
 impl<T: Real, const L: usize, const B: usize> LinkNoise<T, L, B> {
@@ -90,6 +93,7 @@ impl<T: Real, const L: usize, const B: usize> LinkNoise<T, L, B> {
             peer_bias: [T::zero(); L],
             station_fault: [T::zero(); B],
             peer_fault: [T::zero(); L],
+            reference: None,
         }
     }
 }
@@ -322,6 +326,18 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     let (s0_uu, s0_ub) = (pa.s0_uu(), pa.s0_ub());
     let muu = rows.m_uu;
     let own = ctx.own;
+    // `sticky_reference`: start from the reference the last epoch ended
+    // with, so that a station moved away from stays a tested link (and
+    // its fault chain learns) instead of returning as the reference,
+    // whose statistic the chain leaves alone. A station absent from this
+    // epoch leaves the rows as they are.
+    if rp.sticky_reference
+        && let Some(r) = links.reference
+        && rows.reference.is_some_and(|cur| cur != r)
+        && rows.rebase(r)
+    {
+        report.rebased = true;
+    }
     let raw = Raw::of(rows, x, ctx.site);
     let n_st = raw.n;
 
@@ -602,6 +618,9 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     joseph(p, &proj.pht, &k, &r, rows, p_new);
     if !finite_posterior(&dx, p_new) {
         return Err(SkipReason::NonFinite);
+    }
+    if rp.sticky_reference {
+        links.reference = rows.reference;
     }
 
     if joint && rp.markov && report.inflation == T::one() {

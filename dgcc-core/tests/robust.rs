@@ -584,3 +584,46 @@ fn ici_needs_its_feature() {
     };
     assert_eq!(off.validate(), Err(dgcc_core::ConfigError::Robust));
 }
+
+/// `sticky_reference`: a +15 m step on BS0, the dataset's reference, for
+/// 60 epochs. Each epoch the node moves the reference away from it; with
+/// the sticky reference the next epoch starts from the moved one, so BS0
+/// is an ordinary tested link, its fault chain learns the step (probability
+/// near certainty) and it stays out at the chain's floor. Without, every
+/// epoch starts from BS0 as the reference, whose chain is left alone: its
+/// probability stays at the healthy floor and the epoch-by-epoch test must
+/// catch it again each epoch.
+#[test]
+fn a_sticky_reference_lets_the_chain_learn_a_reference_fault() {
+    let run = |sticky: bool| {
+        let mut p = Params::default();
+        p.robust.sticky_reference = sticky;
+        let mut nodes = warm_swarm(Algorithm::DgccRobust, p, 100);
+        let n = &mut nodes[0];
+        let mut bias = [0.0; 6];
+        bias[0] = 15.0;
+        let mut worst_w = 0.0f64;
+        let mut reference = None;
+        for k in 100..160 {
+            n.predict(k, k as f64 * 0.1).unwrap();
+            let (uu, ub) = faulted(k, bias, [0.0; 3]);
+            let rep = n.update(&uu, &ub).unwrap();
+            if k >= 110 {
+                worst_w = worst_w.max(rep.robust.unwrap().station_weight[0]);
+            }
+            reference = rep.links.reference;
+            let own = n.message().unwrap();
+            n.fuse(&[own]).unwrap();
+        }
+        (n.link_noise().station_fault[0], worst_w, reference)
+    };
+    let on = run(true);
+    let off = run(false);
+    println!("sticky (p BS0, worst weight, reference) {on:?}; not sticky {off:?}");
+    assert!(on.0 > 0.99, "{on:?}");
+    assert!(on.1 < 0.02, "{on:?}");
+    assert_ne!(on.2, Some(0));
+    // Not sticky: BS0 is the reference at the start of every epoch, its
+    // chain frozen at the healthy floor.
+    assert!(off.0 < 2e-3, "{off:?}");
+}

@@ -86,6 +86,11 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             off(|r| r.fault_persists = false),
         ));
         v.push(variant(
+            "-sticky_reference",
+            Algorithm::DgccRobust,
+            off(|r| r.sticky_reference = false),
+        ));
+        v.push(variant(
             "+manoeuvre",
             Algorithm::DgccRobust,
             off(|r| r.manoeuvre = true),
@@ -288,6 +293,11 @@ fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
                 "-fault_persists",
                 Algorithm::DgccRobust,
                 with(|r| r.fault_persists = false),
+            ),
+            variant(
+                "-sticky_reference",
+                Algorithm::DgccRobust,
+                with(|r| r.sticky_reference = false),
             ),
             variant(
                 "+manoeuvre",
