@@ -438,13 +438,16 @@ pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
             y_b *= c;
         }
         symmetrize(&mut y_b);
-        let p_b = match Cholesky::new(y_b) {
+        // nalgebra's inverse is symmetric only to rounding: mirrored here
+        // and below, so that every covariance handed on is exactly so.
+        let mut p_b = match Cholesky::new(y_b) {
             Some(ch) => ch.inverse(),
             None => {
                 weights(o.sender as usize, T::zero());
                 continue;
             }
         };
+        symmetrize(&mut p_b);
         // tr Y(w)^-1; +inf where a factorisation fails. Leaves G in `g`
         // and Y in `yf` for the last w evaluated.
         let eval = |w: T, g: &mut SMatrix<T, N, N>, yf: &mut SMatrix<T, N, N>| -> T {
@@ -457,6 +460,7 @@ pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
                 Some(ch) => *g = ch.inverse(),
                 None => return inf,
             }
+            symmetrize(g);
             for (((f, a), b), gv) in yf.iter_mut().zip(y_a.iter()).zip(y_b.iter()).zip(g.iter()) {
                 *f = *a + *b - *gv;
             }
@@ -559,6 +563,7 @@ pub(crate) fn ici_scaled<'a, T: Real, const N: usize>(
         *carry = ch.solve(&ca);
         y_a.copy_from(&yf);
         p_a = ch.inverse();
+        symmetrize(&mut p_a);
         w_own *= w;
         weights(o.sender as usize, one_w);
     }
