@@ -399,6 +399,21 @@ pub struct RobustParams<T> {
     /// vertical in 7 of 100 runs (24-25 m there); with it the cap is the
     /// weight floor (docs/algorithm.md §11.1).
     pub fault_persists: bool,
+    /// `markov_bias` (with `markov`): the chain's faulty state also explains
+    /// a persistent bias. Each link keeps the fading-memory mean `mu` of its
+    /// joint w (memory `bias_alpha`, fed on the epochs that feed its chain),
+    /// and a faulty link's w is the even mixture of `N(0, c^2)` (the
+    /// contaminated normal: spikes, noise) and `N(mu, 1 + a / (2 - a))` (a
+    /// bias that persists: `mu` is the mean before this epoch, `a / (2 - a)`
+    /// its variance under no fault). Off: faulty is `N(0, c^2)` only, under
+    /// which a bias of one or two sigma per epoch reads as healthy (the
+    /// likelihood ratio favours `N(0, 1)` for `|w| < 2.1` at `c = 10`), so the
+    /// chain lets such a bias back in, and in a weak vertical it accumulates
+    /// (faults-nlos, run 34, UAV2: BS5's joint w near -1.5 for 100 epochs at
+    /// full weight, 17 m vertical error). It is the two-state form of a
+    /// generalised likelihood-ratio test for a mean shift (Willsky and
+    /// Jones 1976), the shift estimated by the fading mean.
+    pub markov_bias: bool,
     /// `sticky_reference`: each epoch starts from the single-difference
     /// reference the last one ended with (the node moves the reference away
     /// from a station whose effective variance is more than 4x the best
@@ -513,6 +528,7 @@ impl<T: Real> Default for RobustParams<T> {
             fault_end: T::lit(0.01),
             fault_scale: T::lit(10.0),
             fault_persists: true,
+            markov_bias: true,
             sticky_reference: true,
             manoeuvre: false,
             containment: true,
@@ -614,6 +630,7 @@ impl<T: Real> RobustParams<T> {
             fault_end: c(self.fault_end),
             fault_scale: c(self.fault_scale),
             fault_persists: self.fault_persists,
+            markov_bias: self.markov_bias,
             sticky_reference: self.sticky_reference,
             manoeuvre: self.manoeuvre,
             containment: self.containment,

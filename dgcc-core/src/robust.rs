@@ -32,6 +32,10 @@
 //!   faulty), which caps its weight at `(1 - p) + p / fault_scale^2`
 //!   (`fault_persists`: `(1 - p) + p fault_end / fault_scale^2`, floored), so a
 //!   fault of a few sigma stays out for as long as it lasts. With
+//!   `markov_bias` the faulty state's `w` is the even mixture of that
+//!   `N(0, fault_scale^2)` and `N(mu, 1 + a / (2 - a))`, `mu` the link's
+//!   fading-memory mean of its joint w (a mean shift, so that a bias of one
+//!   or two sigma that repeats itself is held as a fault). With
 //!   `markov_gate` (the default) a link's statistic feeds its chain only
 //!   when the epoch's other full-weight links alone fix the own position
 //!   (three single differences besides it, `IDENTIFIABLE_SDS`); the reference
@@ -76,6 +80,11 @@ pub struct LinkNoise<T, const L: usize, const B: usize> {
     pub station_fault: [T; B],
     /// `markov`: the same per U-U peer.
     pub peer_fault: [T; L],
+    /// `markov_bias`: per station, the fading-memory mean of its joint w
+    /// over the epochs that fed its chain (dimensionless, within `+-k1`).
+    pub station_wmean: [T; B],
+    /// `markov_bias`: the same per U-U peer.
+    pub peer_wmean: [T; L],
     /// `sticky_reference`: the station the last successful update ended
     /// with as its reference (after any move away from a suspect one).
     pub reference: Option<u8>,
@@ -93,6 +102,8 @@ impl<T: Real, const L: usize, const B: usize> LinkNoise<T, L, B> {
             peer_bias: [T::zero(); L],
             station_fault: [T::zero(); B],
             peer_fault: [T::zero(); L],
+            station_wmean: [T::zero(); B],
+            peer_wmean: [T::zero(); L],
             reference: None,
         }
     }
@@ -406,6 +417,8 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     // `markov`: this epoch's fault probabilities (stored after the update).
     let mut st_fault = links.station_fault;
     let mut pe_fault = links.peer_fault;
+    let mut st_wmean = links.station_wmean;
+    let mut pe_wmean = links.peer_wmean;
     if joint {
         let mut p_st = [T::one(); B];
         let mut p_pe = [T::one(); L];
@@ -485,13 +498,15 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
                     continue;
                 }
                 if let (Some(t), true) = (tests.t_st[b], fed(tests.w_st[b] == T::one())) {
-                    st_fault[b] = markov_update(st_fault[b], t, rp);
+                    st_fault[b] = markov_update(st_fault[b], t, st_wmean[b], rp);
+                    fade(&mut st_wmean[b], t, rp);
                 }
                 lower_to(&mut w_st[b], markov_weight(st_fault[b], rp));
             }
             for j in 0..L {
                 if let (Some(t), true) = (tests.t_pe[j], fed(false)) {
-                    pe_fault[j] = markov_update(pe_fault[j], t, rp);
+                    pe_fault[j] = markov_update(pe_fault[j], t, pe_wmean[j], rp);
+                    fade(&mut pe_wmean[j], t, rp);
                 }
                 lower_to(&mut w_pe[j], markov_weight(pe_fault[j], rp));
             }
@@ -626,30 +641,18 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
     if joint && rp.markov && report.inflation == T::one() {
         links.station_fault = st_fault;
         links.peer_fault = pe_fault;
+        links.station_wmean = st_wmean;
+        links.peer_wmean = pe_wmean;
     }
     if joint && rp.persistent && report.inflation == T::one() {
-        let a = rp.bias_alpha;
-        let feed = |m: &mut T, t: T| {
-            let t = if t > rp.k1 {
-                rp.k1
-            } else if t < -rp.k1 {
-                -rp.k1
-            } else {
-                t
-            };
-            let v = (T::one() - a) * *m + a * t;
-            if v.finite() {
-                *m = v;
-            }
-        };
         for b in 0..B {
             if let Some(t) = tests.t_st[b] {
-                feed(&mut links.station_bias[b], t);
+                fade(&mut links.station_bias[b], t, rp);
             }
         }
         for j in 0..L {
             if let Some(t) = tests.t_pe[j] {
-                feed(&mut links.peer_bias[j], t);
+                fade(&mut links.peer_bias[j], t, rp);
             }
         }
     }
@@ -974,19 +977,58 @@ fn markov_predict<T: Real>(p: T, rp: &crate::config::RobustParams<T>) -> T {
     p * (T::one() - rp.fault_end) + (T::one() - p) * rp.fault_onset
 }
 
+/// A fading-memory mean of w-statistics, `m <- (1 - a) m + a t` with
+/// `a = bias_alpha` and `t` winsorised at `+-k1` (a single spike moves it
+/// by at most `a k1`); a non-finite result leaves `m` as it was.
+fn fade<T: Real>(m: &mut T, t: T, rp: &crate::config::RobustParams<T>) {
+    let a = rp.bias_alpha;
+    let t = if t > rp.k1 {
+        rp.k1
+    } else if t < -rp.k1 {
+        -rp.k1
+    } else {
+        t
+    };
+    let v = (T::one() - a) * *m + a * t;
+    if v.finite() {
+        *m = v;
+    }
+}
+
 /// `markov`: the fault probability after a w-statistic `t`, by Bayes with
 /// `t ~ N(0, 1)` (healthy) against `N(0, c^2)` (faulty, `c = fault_scale`):
-/// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`, bounded to +-15 (so that a
-/// link is never certain either way, in `f32` too: `1 / (1 + e^-15)` is
-/// below 1 there, `1 / (1 + e^-30)` is not);
+/// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`. With `markov_bias` the faulty
+/// density is the even mixture of that and `N(mu, 1 + v)`, `mu` the link's
+/// mean w before this epoch and `v = a / (2 - a)` its variance under no
+/// fault; the log of the mixture is taken about its larger term, so
+/// neither exponential overflows. The log-odds are bounded to +-15 (so
+/// that a link is never certain either way, in `f32` too: `1 / (1 + e^-15)`
+/// is below 1 there, `1 / (1 + e^-30)` is not);
 /// `exp` and `ln` are `libm`'s, so the host's `f32` track is the target's bit
 /// for bit.
-fn markov_update<T: Real>(prior: T, t: T, rp: &crate::config::RobustParams<T>) -> T {
+fn markov_update<T: Real>(prior: T, t: T, mu: T, rp: &crate::config::RobustParams<T>) -> T {
     let c = rp.fault_scale;
     let lim = T::lit(15.0);
-    let odds = (prior / (T::one() - prior)).ln_portable()
-        + t * t * T::lit(0.5) * (T::one() - T::one() / (c * c))
-        - c.ln_portable();
+    let prior_odds = (prior / (T::one() - prior)).ln_portable();
+    let odds = if rp.markov_bias {
+        // Log-densities up to the common -ln sqrt(2 pi).
+        let half = T::lit(0.5);
+        let healthy = -half * t * t;
+        let spread = -half * t * t / (c * c) - c.ln_portable();
+        let a = rp.bias_alpha;
+        let var = T::one() + a / (T::lit(2.0) - a);
+        let d = t - mu;
+        let shifted = -half * d * d / var - half * var.ln_portable();
+        let (hi, lo) = if shifted > spread {
+            (shifted, spread)
+        } else {
+            (spread, shifted)
+        };
+        let faulty = hi + (half * (T::one() + (lo - hi).exp_portable())).ln_portable();
+        prior_odds + (faulty - healthy)
+    } else {
+        prior_odds + t * t * T::lit(0.5) * (T::one() - T::one() / (c * c)) - c.ln_portable()
+    };
     let odds = if odds > lim {
         lim
     } else if odds < -lim {
@@ -1066,18 +1108,30 @@ mod tests {
     /// log-odds with its +-30 bound, the weight cap.
     #[test]
     fn markov_steps_are_the_hand_values() {
-        let rp = crate::config::RobustParams::<f64>::default();
+        let rp = crate::config::RobustParams::<f64> {
+            markov_bias: false,
+            ..Default::default()
+        };
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         assert!(close(markov_predict(0.2, &rp), 0.1988));
-        assert!(close(markov_update(0.5, 0.0, &rp), 0.0909090909090909));
-        assert!(close(markov_update(0.5, 3.0, &rp), 0.8958942252836886));
-        assert!(close(markov_update(1e-3, 2.0, &rp), 0.0007244740546330211));
-        assert!(close(markov_update(0.999, 0.5, &rp), 0.9912326935414507));
+        assert!(close(markov_update(0.5, 0.0, 0.0, &rp), 0.0909090909090909));
+        assert!(close(markov_update(0.5, 3.0, 0.0, &rp), 0.8958942252836886));
+        assert!(close(
+            markov_update(1e-3, 2.0, 0.0, &rp),
+            0.0007244740546330211
+        ));
+        assert!(close(
+            markov_update(0.999, 0.5, 0.0, &rp),
+            0.9912326935414507
+        ));
         // The bound: log-odds 15, not certainty (in f32 too); no NaN from p = 0.
-        assert!(close(markov_update(0.5, 100.0, &rp), 0.999999694097773));
-        assert!(markov_update(0.5f32, 100.0, &rp.cast::<f32>()) < 1.0);
-        assert!(markov_update(0.0, 0.0, &rp) > 0.0);
-        assert!(markov_update(0.5, f64::NAN, &rp) == 0.5);
+        assert!(close(
+            markov_update(0.5, 100.0, 0.0, &rp),
+            0.999999694097773
+        ));
+        assert!(markov_update(0.5f32, 100.0, 0.0, &rp.cast::<f32>()) < 1.0);
+        assert!(markov_update(0.0, 0.0, 0.0, &rp) > 0.0);
+        assert!(markov_update(0.5, f64::NAN, 0.0, &rp) == 0.5);
         // The weight cap, white-noise faults: (1 - p) + p / c^2.
         let white = crate::config::RobustParams {
             fault_persists: false,
@@ -1108,8 +1162,39 @@ mod tests {
         assert!(close(markov_weight(1.0, &below), 1e-4));
         // f32 runs the same sequence.
         let r32 = rp.cast::<f32>();
-        assert!((markov_update(0.5f32, 3.0, &r32) - 0.8958942).abs() < 1e-6);
-        assert!(markov_update(1e-3f32, 40.0, &r32).is_finite());
+        assert!((markov_update(0.5f32, 3.0, 0.0, &r32) - 0.8958942).abs() < 1e-6);
+        assert!(markov_update(1e-3f32, 40.0, 0.0, &r32).is_finite());
+    }
+
+    /// `markov_bias`: the mixture's steps against values computed by hand
+    /// (Python, `log(0.5 N(t; 0, c^2) + 0.5 N(t; mu, 1 + a / (2 - a)))`
+    /// against `log N(t; 0, 1)`, c = 10, a = 0.1).
+    #[test]
+    fn the_mean_shift_chain_steps_are_the_hand_values() {
+        let rp = crate::config::RobustParams::<f64>::default();
+        assert!(rp.markov_bias);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        // A w that repeats its mean: evidence for the fault (0.5 -> 0.623),
+        // where the contaminated normal alone reads it as healthy (0.234).
+        assert!(close(markov_update(0.5, 1.5, 1.5, &rp), 0.6231250383334762));
+        assert!(close(markov_update(0.5, 1.5, 0.0, &rp), 0.4004171254703514));
+        // No evidence either way costs the faulty state at most ln 2 a step.
+        assert!(close(markov_update(0.5, 0.0, 0.0, &rp), 0.3495256846710384));
+        assert!(close(
+            markov_update(1e-3, -1.5, -1.5, &rp),
+            0.0016523203122231352
+        ));
+        // A w on the other side of its mean.
+        assert!(close(
+            markov_update(0.5, -2.0, 1.5, &rp),
+            0.2715812999312417
+        ));
+        // A spike: the c^2 term, bounded as before; f32 finite.
+        assert!(close(markov_update(0.5, 30.0, 0.0, &rp), 0.999999694097773));
+        let r32 = rp.cast::<f32>();
+        assert!(markov_update(1e-3f32, 40.0, -4.9, &r32).is_finite());
+        assert!((markov_update(0.5f32, 1.5, 1.5, &r32) - 0.623125).abs() < 1e-6);
+        assert!(markov_update(0.5, f64::NAN, 0.0, &rp) == 0.5);
     }
 
     /// A 2 U-U + 4 single-difference epoch of UAV 0 (peers 1 and 2,

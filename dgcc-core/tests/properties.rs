@@ -191,9 +191,9 @@ fn swarm_case<T: Real>(
     if algo == Algorithm::DgccRobust {
         // Every combination of the robust switches that default to a
         // choice (links and manoeuvre off, the fault chain, its gate and
-        // the input estimation, the persistent fault cap and the sticky
-        // reference on, ICI off) over the cases, from the seed's top eight
-        // bits.
+        // the input estimation, the persistent fault cap, the sticky
+        // reference and the mean-shift chain on, ICI off) over the cases,
+        // from the seed's top nine bits.
         let bits = seed >> 60;
         params.robust.links = bits & 1 != 0;
         params.robust.manoeuvre = bits & 2 != 0;
@@ -203,6 +203,7 @@ fn swarm_case<T: Real>(
         params.robust.ici = cfg!(feature = "ici") && (seed >> 58) & 1 == 1;
         params.robust.fault_persists = (seed >> 57) & 1 == 0;
         params.robust.sticky_reference = (seed >> 56) & 1 == 0;
+        params.robust.markov_bias = (seed >> 55) & 1 == 0;
     }
     let mut nodes: Vec<Node3<T>> = (0..3)
         .map(|i| Node3::new(i, algo, params, site.clone(), &init).unwrap())

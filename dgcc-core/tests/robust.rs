@@ -627,3 +627,58 @@ fn a_sticky_reference_lets_the_chain_learn_a_reference_fault() {
     // chain frozen at the healthy floor.
     assert!(off.0 < 2e-3, "{off:?}");
 }
+
+/// `markov_bias`: a bias of about one and a half sigma of its joint w-test
+/// per epoch on station 3. The contaminated normal alone (`N(0, c^2)` as
+/// the faulty state) reads such a w as healthy (its likelihood ratio
+/// favours `N(0, 1)` below `|w| = 2.1`), so the chain lets the bias back
+/// in; with the mean-shift term the faulty state explains a w that repeats
+/// its own mean, the probability goes to near certainty and the link stays
+/// at the floor. After the bias ends the mean decays and the link returns.
+#[test]
+fn a_bias_of_one_or_two_sigma_is_held_by_the_mean_shift_chain() {
+    let run = |shift: bool, b: f64| {
+        let mut p = Params::default();
+        p.robust.markov_bias = shift;
+        let mut nodes = warm_swarm(Algorithm::DgccRobust, p, 100);
+        let mut bias = [0.0; 6];
+        bias[3] = b;
+        let mut sum_e = 0.0f64;
+        let mut last_w = 1.0;
+        for k in 100..400 {
+            let w = biased_run(&mut nodes[0], k, k + 1, bias);
+            sum_e += pos_err(&nodes[0], k);
+            last_w = w[3];
+        }
+        let ln = *nodes[0].link_noise();
+        let w = biased_run(&mut nodes[0], 400, 460, [0.0; 6]);
+        (
+            ln.station_fault[3],
+            ln.station_wmean[3],
+            last_w,
+            sum_e / 300.0,
+            w[3],
+            pos_err(&nodes[0], 459),
+        )
+    };
+    // A +5 m bias on station 3 (the healthy link's joint w has std 1; this
+    // bias's mean w is -1.5 without the mean shift, the estimate having
+    // absorbed part of it, and -2.0 with it).
+    let (on, off) = (run(true, 5.0), run(false, 5.0));
+    println!(
+        "mean shift on (p, mean w, last weight, mean error m, weight after, error after) {on:?}"
+    );
+    println!("mean shift off {off:?}");
+    assert!(on.0 > 0.99 && on.2 < 0.01, "{on:?}");
+    assert!(off.0 < 0.01 && off.2 > 0.99, "{off:?}");
+    assert!(
+        on.1 < -1.8 && off.1 < -1.3 && off.1 > -1.8,
+        "{on:?} {off:?}"
+    );
+    // Held out, the bias costs a tenth of what it costs let in (0.26 m
+    // against 2.80 m over the 300 epochs).
+    assert!(on.3 < 0.5 && on.3 < 0.2 * off.3, "{on:?} vs {off:?}");
+    // Released 60 epochs after the bias ends, back on the truth.
+    assert!(on.4 > 0.99 && on.5 < 0.1, "released: {on:?}");
+    assert!(off.4 > 0.99 && off.5 < 0.1, "released: {off:?}");
+}

@@ -91,6 +91,15 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             off(|r| r.sticky_reference = false),
         ));
         v.push(variant(
+            if on.markov_bias {
+                "-markov_bias"
+            } else {
+                "+markov_bias"
+            },
+            Algorithm::DgccRobust,
+            off(|r| r.markov_bias = !r.markov_bias),
+        ));
+        v.push(variant(
             "+manoeuvre",
             Algorithm::DgccRobust,
             off(|r| r.manoeuvre = true),
@@ -298,6 +307,15 @@ fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
                 "-sticky_reference",
                 Algorithm::DgccRobust,
                 with(|r| r.sticky_reference = false),
+            ),
+            variant(
+                if on.markov_bias {
+                    "-markov_bias"
+                } else {
+                    "+markov_bias"
+                },
+                Algorithm::DgccRobust,
+                with(|r| r.markov_bias = !r.markov_bias),
             ),
             variant(
                 "+manoeuvre",
