@@ -412,7 +412,15 @@ pub struct RobustParams<T> {
     /// (faults-nlos, run 34, UAV2: BS5's joint w near -1.5 for 100 epochs at
     /// full weight, 17 m vertical error). It is the two-state form of a
     /// generalised likelihood-ratio test for a mean shift (Willsky and
-    /// Jones 1976), the shift estimated by the fading mean.
+    /// Jones 1976), the shift estimated by the fading mean. It takes effect
+    /// only with `input`: a mean shift of one link's w is also what an
+    /// unmodelled manoeuvre leaves on the links that see its lag, and with
+    /// the input estimation off the ablation measured the turns of Exp. 1
+    /// held as link faults (mean error 5.96 m after convergence against
+    /// 2.96 m with the contaminated normal alone, 10 runs). On by default
+    /// since 2026-12-22 (screening, 20 runs: faults-nlos UAV2's f-nlos
+    /// window 3.40 m against 3.79 m; no other period worse to the printed
+    /// digit; docs/algorithm.md §11.1).
     pub markov_bias: bool,
     /// `sticky_reference`: each epoch starts from the single-difference
     /// reference the last one ended with (the node moves the reference away

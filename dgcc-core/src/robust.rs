@@ -997,7 +997,8 @@ fn fade<T: Real>(m: &mut T, t: T, rp: &crate::config::RobustParams<T>) {
 
 /// `markov`: the fault probability after a w-statistic `t`, by Bayes with
 /// `t ~ N(0, 1)` (healthy) against `N(0, c^2)` (faulty, `c = fault_scale`):
-/// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`. With `markov_bias` the faulty
+/// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`. With `markov_bias` (and
+/// `input`, whose prediction it needs: see `RobustParams::markov_bias`) the faulty
 /// density is the even mixture of that and `N(mu, 1 + v)`, `mu` the link's
 /// mean w before this epoch and `v = a / (2 - a)` its variance under no
 /// fault; the log of the mixture is taken about its larger term, so
@@ -1010,7 +1011,7 @@ fn markov_update<T: Real>(prior: T, t: T, mu: T, rp: &crate::config::RobustParam
     let c = rp.fault_scale;
     let lim = T::lit(15.0);
     let prior_odds = (prior / (T::one() - prior)).ln_portable();
-    let odds = if rp.markov_bias {
+    let odds = if rp.markov_bias && rp.input {
         // Log-densities up to the common -ln sqrt(2 pi).
         let half = T::lit(0.5);
         let healthy = -half * t * t;

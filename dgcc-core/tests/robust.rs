@@ -635,11 +635,13 @@ fn a_sticky_reference_lets_the_chain_learn_a_reference_fault() {
 /// in; with the mean-shift term the faulty state explains a w that repeats
 /// its own mean, the probability goes to near certainty and the link stays
 /// at the floor. After the bias ends the mean decays and the link returns.
+/// It applies only with the input estimation (`RobustParams::markov_bias`).
 #[test]
 fn a_bias_of_one_or_two_sigma_is_held_by_the_mean_shift_chain() {
-    let run = |shift: bool, b: f64| {
+    let run_with = |shift: bool, input: bool, b: f64| {
         let mut p = Params::default();
         p.robust.markov_bias = shift;
+        p.robust.input = input;
         let mut nodes = warm_swarm(Algorithm::DgccRobust, p, 100);
         let mut bias = [0.0; 6];
         bias[3] = b;
@@ -661,6 +663,10 @@ fn a_bias_of_one_or_two_sigma_is_held_by_the_mean_shift_chain() {
             pos_err(&nodes[0], 459),
         )
     };
+    let run = |shift: bool, b: f64| run_with(shift, true, b);
+    // Without the input estimation the mean shift does not apply (the
+    // chain steps as the contaminated normal's, to the last bit).
+    assert_eq!(run_with(true, false, 5.0), run_with(false, false, 5.0));
     // A +5 m bias on station 3 (the healthy link's joint w has std 1; this
     // bias's mean w is -1.5 without the mean shift, the estimate having
     // absorbed part of it, and -2.0 with it).
