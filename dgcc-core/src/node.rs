@@ -573,7 +573,10 @@ impl<T: Real, const L: usize, const N: usize, const B: usize, const M: usize> No
 
     /// The local update of DGCC-Robust ([`crate::robust`]): per-link noise,
     /// robust weights, manoeuvre inflation; the link report names the
-    /// reference actually used.
+    /// reference actually used. Never inlined, so that its temporaries and
+    /// those of the paper's updates do not add up in one stack frame of
+    /// [`Node::update_with_height`] (the firmware's epoch stack).
+    #[inline(never)]
     fn update_robust(
         &mut self,
         rows: &mut observation::Rows<T, M>,

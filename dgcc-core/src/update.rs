@@ -189,7 +189,9 @@ pub struct Iterations {
 /// Appendix A: Huang et al. 2018, error-state form, `N = params.vb_iterations`.
 /// `r0` is the structured a-priori R of the epoch's rows. On failure the
 /// statistics are left as they were. The posterior covariance goes into
-/// `pk` (garbage on an error).
+/// `pk` (garbage on an error). Never inlined: its temporaries stay out of
+/// the stack frame of the node's update, which every algorithm uses.
+#[inline(never)]
 pub(crate) fn variational_bayes<T: Real, const N: usize, const M: usize>(
     p_prior: &SMatrix<T, N, N>,
     rows: &Rows<T, M>,
@@ -268,7 +270,8 @@ pub(crate) fn variational_bayes<T: Real, const N: usize, const M: usize>(
 
 /// Appendix B: Chen et al. 2017, error-state form. `proj` is of `p_prior`,
 /// `r_nominal` the structured nominal R. The posterior covariance goes into
-/// `p_new` (garbage on an error).
+/// `p_new` (garbage on an error). Never inlined (see [`variational_bayes`]).
+#[inline(never)]
 pub(crate) fn correntropy<T: Real, const N: usize, const M: usize>(
     p_prior: &SMatrix<T, N, N>,
     proj: &Projection<T, N, M>,
