@@ -34,6 +34,21 @@ fn variant(name: &str, algo: Algorithm, robust: RobustParams<f64>) -> Candidate 
     }
 }
 
+/// dgcc-robust with `markov_bias` switched from its value in `on`, named
+/// for the direction of the switch.
+fn markov_bias_flipped(on: RobustParams<f64>) -> Candidate {
+    let name = if on.markov_bias {
+        "-markov_bias"
+    } else {
+        "+markov_bias"
+    };
+    let robust = RobustParams {
+        markov_bias: !on.markov_bias,
+        ..on
+    };
+    variant(name, Algorithm::DgccRobust, robust)
+}
+
 fn variants(ablation: bool) -> Vec<Candidate> {
     let on = RobustParams::<f64>::default();
     let mut v = vec![
@@ -90,15 +105,7 @@ fn variants(ablation: bool) -> Vec<Candidate> {
             Algorithm::DgccRobust,
             off(|r| r.sticky_reference = false),
         ));
-        v.push(variant(
-            if on.markov_bias {
-                "-markov_bias"
-            } else {
-                "+markov_bias"
-            },
-            Algorithm::DgccRobust,
-            off(|r| r.markov_bias = !r.markov_bias),
-        ));
+        v.push(markov_bias_flipped(on));
         v.push(variant(
             "+manoeuvre",
             Algorithm::DgccRobust,
@@ -308,15 +315,7 @@ fn screen(runs: u32, only: Option<&str>) -> Result<(), dgcc_host::Error> {
                 Algorithm::DgccRobust,
                 with(|r| r.sticky_reference = false),
             ),
-            variant(
-                if on.markov_bias {
-                    "-markov_bias"
-                } else {
-                    "+markov_bias"
-                },
-                Algorithm::DgccRobust,
-                with(|r| r.markov_bias = !r.markov_bias),
-            ),
+            markov_bias_flipped(on),
             variant(
                 "+manoeuvre",
                 Algorithm::DgccRobust,
