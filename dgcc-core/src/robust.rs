@@ -490,6 +490,7 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
             // which caps its weight; with `markov_gate`, only where the
             // epoch's other links check the prediction (markov_identifiable).
             let full = full_weight_sds::<T, B, M>(rows, &tests.w_st);
+            let step = ChainStep::new(rp);
             let fed = |own_full: bool| {
                 !rp.markov_gate || full.saturating_sub(usize::from(own_full)) >= IDENTIFIABLE_SDS
             };
@@ -498,14 +499,14 @@ pub(crate) fn update<T: Real, const L: usize, const N: usize, const B: usize, co
                     continue;
                 }
                 if let (Some(t), true) = (tests.t_st[b], fed(tests.w_st[b] == T::one())) {
-                    st_fault[b] = markov_update(st_fault[b], t, st_wmean[b], rp);
+                    st_fault[b] = markov_update(st_fault[b], t, st_wmean[b], &step);
                     fade(&mut st_wmean[b], t, rp);
                 }
                 lower_to(&mut w_st[b], markov_weight(st_fault[b], rp));
             }
             for j in 0..L {
                 if let (Some(t), true) = (tests.t_pe[j], fed(false)) {
-                    pe_fault[j] = markov_update(pe_fault[j], t, pe_wmean[j], rp);
+                    pe_fault[j] = markov_update(pe_fault[j], t, pe_wmean[j], &step);
                     fade(&mut pe_wmean[j], t, rp);
                 }
                 lower_to(&mut w_pe[j], markov_weight(pe_fault[j], rp));
@@ -995,6 +996,36 @@ fn fade<T: Real>(m: &mut T, t: T, rp: &crate::config::RobustParams<T>) {
     }
 }
 
+/// `markov`: the constants of the chain's observation step, derived from
+/// [`crate::config::RobustParams`] once per update instead of once per link
+/// (each is a `libm` logarithm on the target).
+struct ChainStep<T> {
+    /// `c^2`, `c = fault_scale`.
+    c2: T,
+    /// `ln c`.
+    ln_c: T,
+    /// `markov_bias` (with `input`): the mean-shift term is on.
+    shift: bool,
+    /// The mean-shift term's variance `1 + a / (2 - a)` and half its log.
+    var: T,
+    half_ln_var: T,
+}
+
+impl<T: Real> ChainStep<T> {
+    fn new(rp: &crate::config::RobustParams<T>) -> Self {
+        let c = rp.fault_scale;
+        let a = rp.bias_alpha;
+        let var = T::one() + a / (T::lit(2.0) - a);
+        ChainStep {
+            c2: c * c,
+            ln_c: c.ln_portable(),
+            shift: rp.markov_bias && rp.input,
+            var,
+            half_ln_var: T::lit(0.5) * var.ln_portable(),
+        }
+    }
+}
+
 /// `markov`: the fault probability after a w-statistic `t`, by Bayes with
 /// `t ~ N(0, 1)` (healthy) against `N(0, c^2)` (faulty, `c = fault_scale`):
 /// log-odds `+= t^2 / 2 (1 - 1 / c^2) - ln c`. With `markov_bias` (and
@@ -1007,19 +1038,16 @@ fn fade<T: Real>(m: &mut T, t: T, rp: &crate::config::RobustParams<T>) {
 /// is below 1 there, `1 / (1 + e^-30)` is not);
 /// `exp` and `ln` are `libm`'s, so the host's `f32` track is the target's bit
 /// for bit.
-fn markov_update<T: Real>(prior: T, t: T, mu: T, rp: &crate::config::RobustParams<T>) -> T {
-    let c = rp.fault_scale;
+fn markov_update<T: Real>(prior: T, t: T, mu: T, k: &ChainStep<T>) -> T {
     let lim = T::lit(15.0);
     let prior_odds = (prior / (T::one() - prior)).ln_portable();
-    let odds = if rp.markov_bias && rp.input {
+    let odds = if k.shift {
         // Log-densities up to the common -ln sqrt(2 pi).
         let half = T::lit(0.5);
         let healthy = -half * t * t;
-        let spread = -half * t * t / (c * c) - c.ln_portable();
-        let a = rp.bias_alpha;
-        let var = T::one() + a / (T::lit(2.0) - a);
+        let spread = -half * t * t / k.c2 - k.ln_c;
         let d = t - mu;
-        let shifted = -half * d * d / var - half * var.ln_portable();
+        let shifted = -half * d * d / k.var - k.half_ln_var;
         let (hi, lo) = if shifted > spread {
             (shifted, spread)
         } else {
@@ -1028,7 +1056,7 @@ fn markov_update<T: Real>(prior: T, t: T, mu: T, rp: &crate::config::RobustParam
         let faulty = hi + (half * (T::one() + (lo - hi).exp_portable())).ln_portable();
         prior_odds + (faulty - healthy)
     } else {
-        prior_odds + t * t * T::lit(0.5) * (T::one() - T::one() / (c * c)) - c.ln_portable()
+        prior_odds + t * t * T::lit(0.5) * (T::one() - T::one() / k.c2) - k.ln_c
     };
     let odds = if odds > lim {
         lim
@@ -1113,26 +1141,34 @@ mod tests {
             markov_bias: false,
             ..Default::default()
         };
+        let step = ChainStep::new(&rp);
+        let step32 = ChainStep::new(&rp.cast::<f32>());
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         assert!(close(markov_predict(0.2, &rp), 0.1988));
-        assert!(close(markov_update(0.5, 0.0, 0.0, &rp), 0.0909090909090909));
-        assert!(close(markov_update(0.5, 3.0, 0.0, &rp), 0.8958942252836886));
         assert!(close(
-            markov_update(1e-3, 2.0, 0.0, &rp),
+            markov_update(0.5, 0.0, 0.0, &step),
+            0.0909090909090909
+        ));
+        assert!(close(
+            markov_update(0.5, 3.0, 0.0, &step),
+            0.8958942252836886
+        ));
+        assert!(close(
+            markov_update(1e-3, 2.0, 0.0, &step),
             0.0007244740546330211
         ));
         assert!(close(
-            markov_update(0.999, 0.5, 0.0, &rp),
+            markov_update(0.999, 0.5, 0.0, &step),
             0.9912326935414507
         ));
         // The bound: log-odds 15, not certainty (in f32 too); no NaN from p = 0.
         assert!(close(
-            markov_update(0.5, 100.0, 0.0, &rp),
+            markov_update(0.5, 100.0, 0.0, &step),
             0.999999694097773
         ));
-        assert!(markov_update(0.5f32, 100.0, 0.0, &rp.cast::<f32>()) < 1.0);
-        assert!(markov_update(0.0, 0.0, 0.0, &rp) > 0.0);
-        assert!(markov_update(0.5, f64::NAN, 0.0, &rp) == 0.5);
+        assert!(markov_update(0.5f32, 100.0, 0.0, &step32) < 1.0);
+        assert!(markov_update(0.0, 0.0, 0.0, &step) > 0.0);
+        assert!(markov_update(0.5, f64::NAN, 0.0, &step) == 0.5);
         // The weight cap, white-noise faults: (1 - p) + p / c^2.
         let white = crate::config::RobustParams {
             fault_persists: false,
@@ -1162,9 +1198,8 @@ mod tests {
         };
         assert!(close(markov_weight(1.0, &below), 1e-4));
         // f32 runs the same sequence.
-        let r32 = rp.cast::<f32>();
-        assert!((markov_update(0.5f32, 3.0, 0.0, &r32) - 0.8958942).abs() < 1e-6);
-        assert!(markov_update(1e-3f32, 40.0, 0.0, &r32).is_finite());
+        assert!((markov_update(0.5f32, 3.0, 0.0, &step32) - 0.8958942).abs() < 1e-6);
+        assert!(markov_update(1e-3f32, 40.0, 0.0, &step32).is_finite());
     }
 
     /// `markov_bias`: the mixture's steps against values computed by hand
@@ -1174,28 +1209,41 @@ mod tests {
     fn the_mean_shift_chain_steps_are_the_hand_values() {
         let rp = crate::config::RobustParams::<f64>::default();
         assert!(rp.markov_bias);
+        let step = ChainStep::new(&rp);
+        let step32 = ChainStep::new(&rp.cast::<f32>());
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         // A w that repeats its mean: evidence for the fault (0.5 -> 0.623),
         // where the contaminated normal alone reads it as healthy (0.234).
-        assert!(close(markov_update(0.5, 1.5, 1.5, &rp), 0.6231250383334762));
-        assert!(close(markov_update(0.5, 1.5, 0.0, &rp), 0.4004171254703514));
-        // No evidence either way costs the faulty state at most ln 2 a step.
-        assert!(close(markov_update(0.5, 0.0, 0.0, &rp), 0.3495256846710384));
         assert!(close(
-            markov_update(1e-3, -1.5, -1.5, &rp),
+            markov_update(0.5, 1.5, 1.5, &step),
+            0.6231250383334762
+        ));
+        assert!(close(
+            markov_update(0.5, 1.5, 0.0, &step),
+            0.4004171254703514
+        ));
+        // No evidence either way costs the faulty state at most ln 2 a step.
+        assert!(close(
+            markov_update(0.5, 0.0, 0.0, &step),
+            0.3495256846710384
+        ));
+        assert!(close(
+            markov_update(1e-3, -1.5, -1.5, &step),
             0.0016523203122231352
         ));
         // A w on the other side of its mean.
         assert!(close(
-            markov_update(0.5, -2.0, 1.5, &rp),
+            markov_update(0.5, -2.0, 1.5, &step),
             0.2715812999312417
         ));
         // A spike: the c^2 term, bounded as before; f32 finite.
-        assert!(close(markov_update(0.5, 30.0, 0.0, &rp), 0.999999694097773));
-        let r32 = rp.cast::<f32>();
-        assert!(markov_update(1e-3f32, 40.0, -4.9, &r32).is_finite());
-        assert!((markov_update(0.5f32, 1.5, 1.5, &r32) - 0.623125).abs() < 1e-6);
-        assert!(markov_update(0.5, f64::NAN, 0.0, &rp) == 0.5);
+        assert!(close(
+            markov_update(0.5, 30.0, 0.0, &step),
+            0.999999694097773
+        ));
+        assert!(markov_update(1e-3f32, 40.0, -4.9, &step32).is_finite());
+        assert!((markov_update(0.5f32, 1.5, 1.5, &step32) - 0.623125).abs() < 1e-6);
+        assert!(markov_update(0.5, f64::NAN, 0.0, &step) == 0.5);
     }
 
     /// A 2 U-U + 4 single-difference epoch of UAV 0 (peers 1 and 2,
